@@ -1,0 +1,1 @@
+"""Learned policies: training environments, observation spec, training and the policy node."""

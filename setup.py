@@ -1,0 +1,29 @@
+"""ament_python package panda_rl: every node of the graph is one of its executables."""
+from setuptools import find_packages, setup
+
+PACKAGE = "panda_rl"
+PYTHON_PACKAGES = ("sim_bridge", "controller_node", "policy_node", "thor_tracker_node", "bags")
+
+# An executable is listed here only once it does real work.
+EXECUTABLES = {
+    "model_check": "sim_bridge.model_check:main",
+}
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=[p for p in find_packages(exclude=("test", "test.*"))
+              if p.split(".")[0] in PYTHON_PACKAGES],
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+    ],
+    include_package_data=True,
+    install_requires=["setuptools"],
+    zip_safe=False,
+    maintainer="panda_rl developers",
+    maintainer_email="dev@panda-rl.org",
+    description="Learning state and action spaces for a Franka Emika Panda, as a ROS 2 node graph.",
+    license="Apache-2.0",
+    entry_points={"console_scripts": [f"{name} = {target}" for name, target in EXECUTABLES.items()]},
+)

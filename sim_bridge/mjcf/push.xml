@@ -1,0 +1,14 @@
+<!-- Pushing: a wooden box pushed to a goal on the table. Box friction and
+     mass are randomized per episode by simulation.py. -->
+<mujoco model="push">
+  <include file="common.xml"/>
+  <worldbody>
+    <body name="box" pos="0.5 0 0.03">
+      <freejoint name="box"/>
+      <!-- 8 x 8 x 6 cm pine box, 0.3 kg nominal. -->
+      <geom name="box" type="box" size="0.04 0.04 0.03" mass="0.3" material="wood" friction="0.5 0.005 0.0001"/>
+    </body>
+    <!-- Goal marker on the table, visual only: no collision. -->
+    <site name="goal" pos="0.6 0.15 0.0005" size="0.04 0.0005" type="cylinder" rgba="0.1 0.9 0.2 0.6"/>
+  </worldbody>
+</mujoco>

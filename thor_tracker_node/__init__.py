@@ -1,0 +1,1 @@
+"""THOR multi-template tracking and the tracker node."""
