@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# One entry point: ./run.sh demo | test | setup | shell | bench | <executable> [args]
+# One entry point: ./run.sh demo | test [pytest args] | setup | bench [bench_name ...] | shell | <executable> [args]
 # Sets up a project-local environment on first use (idempotent): .venv with
 # the pinned requirements, then builds msg_defs and panda_rl with colcon.
 set -euo pipefail
@@ -75,6 +75,19 @@ case "$cmd" in
     environment
     cd "$ROOT"
     exec python -m pytest -p no:cacheprovider "$@" test
+    ;;
+  bench)
+    # Every benchmark script prints its figures; none is a test.
+    environment
+    cd "$ROOT"
+    status=0
+    for script in test/benchmarks/bench_*.py; do
+      [[ -e "$script" ]] || continue
+      if [[ $# -gt 0 && " $* " != *" $(basename "$script" .py) "* ]]; then continue; fi
+      log "== $script"
+      python "$script" || status=1
+    done
+    exit $status
     ;;
   shell)
     environment
