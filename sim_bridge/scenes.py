@@ -17,7 +17,7 @@ from sim_bridge.panda_limits import JOINT_NAMES
 from sim_bridge.panda_model import BASE_FRAME, TCP_FRAME, mujoco_robot_spec
 
 MJCF_DIR = Path(__file__).resolve().parent / "mjcf"
-TASKS = ("reach", "push")
+TASKS = ("reach", "push", "obstacle")
 TCP_SITE = "tcp"
 CAMERA = "scene"
 

@@ -7,16 +7,32 @@ Gravity: like the real Panda (libfranka expects torque commands without
 gravity), the simulated robot compensates its own gravity with its internal
 model, the nominal Pinocchio model. Commands passed to :meth:`PandaSim.step`
 are therefore gravity-free.
+
+Measured and true state: :attr:`PandaSim.q`, :attr:`PandaSim.qd` and
+:attr:`PandaSim.tau_measured` are what the robot reports (with the profile's
+encoder noise, sampled once per step); :attr:`PandaSim.q_true`,
+:attr:`PandaSim.qd_true`, :meth:`tcp_position`, :meth:`tcp_rotation`,
+:meth:`box_pose`, :meth:`obstacles` and :meth:`in_collision_with_obstacle`
+are ground truth, for evaluation, labels and rewards only. In ``nominal``
+measured and true state are equal. The robot's gravity compensation uses the
+measured position, as a real robot's does.
+
+Dynamics profiles (``profile=``): see :mod:`sim_bridge.profiles`. The command
+latency of a profile is a queue inside :meth:`PandaSim.step`, so training,
+the node and replays all see the same delayed response.
 """
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 
 from sim_bridge import panda_limits
+from sim_bridge import obstacles as obstacle_sampling
 from sim_bridge.panda_model import PandaKinematics
+from sim_bridge.profiles import DynamicsProfile, encoder_noise, profile_by_name
 from sim_bridge.scenes import CAMERA, TCP_SITE, arm_addresses, compile_scene
 
 PHYSICS_DT = 0.001  # s
@@ -50,11 +66,22 @@ class Episode:
 
 
 class PandaSim:
-    """A Panda scene of ``task`` advanced by :meth:`step`, one 1 ms physics step each."""
+    """A Panda scene of ``task`` advanced by :meth:`step`, one 1 ms physics step each.
 
-    def __init__(self, task: str = "reach", seed: int = 0) -> None:
+    ``profile``: "nominal" (the training simulator) or "gap" (the stand-in for
+    the real robot), or a :class:`~sim_bridge.profiles.DynamicsProfile`.
+    ``n_obstacles``: 1 to 3, used by the ``obstacle`` task only.
+    """
+
+    def __init__(self, task: str = "reach", seed: int = 0, profile: str | DynamicsProfile = "nominal",
+                 n_obstacles: int = 1) -> None:
         self.task = task
+        self.profile = profile_by_name(profile) if isinstance(profile, str) else profile
+        if task == "obstacle" and not 1 <= n_obstacles <= obstacle_sampling.MAX_OBSTACLES:
+            raise ValueError(f"n_obstacles must be 1..{obstacle_sampling.MAX_OBSTACLES}, got {n_obstacles}")
+        self.n_obstacles = int(n_obstacles) if task == "obstacle" else 0
         self.model = compile_scene(task)
+        self.profile.apply(self.model)
         self.data = mujoco.MjData(self.model)
         self._qadr, self._dadr = arm_addresses(self.model)
         self._robot_model = PandaKinematics()  # the robot's internal (nominal) model
@@ -62,9 +89,28 @@ class PandaSim:
         self._goal_site = self.model.site("goal").id
         self._box_body = self.model.body("box").id if task == "push" else -1
         self._box_geom = self.model.geom("box").id if task == "push" else -1
+        self._slots = obstacle_sampling.ObstacleSlots(self.model) if task == "obstacle" else None
+        self._obstacles: list[obstacle_sampling.Obstacle] = []
+        self._arm_bodies = frozenset(
+            int(self.model.jnt_bodyid[self.model.joint(name).id]) for name in panda_limits.JOINT_NAMES)
+        self._arm_geoms = frozenset(
+            g for g in range(self.model.ngeom)
+            if self._is_arm_body(int(self.model.geom_bodyid[g])))
         self._tau_applied = np.zeros(panda_limits.N_JOINTS)
+        self._pending: deque[np.ndarray] = deque()
+        self._q_meas = np.zeros(panda_limits.N_JOINTS)
+        self._qd_meas = np.zeros(panda_limits.N_JOINTS)
+        self._noise_rng = np.random.default_rng(0)
         self._renderer: mujoco.Renderer | None = None
         self.episode = self.reset(seed)
+
+    def _is_arm_body(self, body: int) -> bool:
+        """True for panda_link1 and every body it carries (hand, fingers, payload)."""
+        while body > 0:
+            if body in self._arm_bodies:
+                return True
+            body = int(self.model.body_parentid[body])
+        return False
 
     # --- episode -----------------------------------------------------------------
     def reset(self, seed: int | None = None, q0: np.ndarray | None = None) -> Episode:
@@ -89,13 +135,40 @@ class PandaSim:
             episode.box_position = np.array([box_xy[0], box_xy[1], half_height])
             episode.goal = np.array([goal_xy[0], goal_xy[1], half_height])
             self._set_box(episode)
+        elif self.task == "obstacle":
+            self._sample_obstacle_episode(rng, episode)
         self.model.site_pos[self._goal_site][:2] = episode.goal[:2]
-        if self.task == "reach":
+        if self.task in ("reach", "obstacle"):
             self.model.site_pos[self._goal_site] = episode.goal
         self._tau_applied[:] = 0.0
+        # Commands still in flight are lost with the episode.
+        self._pending = deque(np.zeros(panda_limits.N_JOINTS) for _ in range(self.profile.latency_steps))
+        self._noise_rng = np.random.default_rng([seed, 1])
         mujoco.mj_forward(self.model, self.data)
+        self._measure()
         self.episode = episode
         return episode
+
+    def _sample_obstacle_episode(self, rng: np.random.Generator, episode: Episode) -> None:
+        mujoco.mj_kinematics(self.model, self.data)
+        start = self.data.site_xpos[self._tcp_site].copy()
+        while True:
+            goal = rng.uniform(REACH_GOAL_LOW, REACH_GOAL_HIGH)
+            if np.linalg.norm(goal - start) < obstacle_sampling.MIN_GOAL_DISTANCE:
+                continue
+            placed = obstacle_sampling.sample_obstacles(rng, start, goal, self.n_obstacles)
+            if placed is None:
+                continue
+            self._slots.place(self.data, placed)
+            mujoco.mj_forward(self.model, self.data)
+            # The arm must start free: an obstacle may not touch it at q0.
+            if self._obstacle_contacts():
+                continue
+            break
+        self._obstacles = placed
+        episode.goal = goal
+        episode.extra["start_tcp"] = start
+        episode.extra["obstacles"] = [o.as_dict() for o in placed]
 
     def _set_box(self, episode: Episode) -> None:
         adr = self.model.jnt_qposadr[self.model.body_jntadr[self._box_body]]
@@ -109,11 +182,24 @@ class PandaSim:
 
     # --- stepping ----------------------------------------------------------------
     def step(self, tau: np.ndarray) -> None:
-        """Advance 1 ms with gravity-free joint torques ``tau`` (N m), applied as given."""
-        q = self.data.qpos[self._qadr]
+        """Advance 1 ms with gravity-free joint torques ``tau`` (N m).
+
+        Applied as given after the profile's command latency (the robot side,
+        :class:`sim_bridge.robot_side.RobotSide`, validates, clamps and
+        rate-limits first)."""
+        if self.profile.latency_steps:
+            self._pending.append(np.array(tau, dtype=float))
+            tau = self._pending.popleft()
         self._tau_applied[:] = tau
-        self.data.qfrc_applied[self._dadr] = tau + self._robot_model.gravity(q)
+        # The robot compensates gravity with its nominal model at the position it measures.
+        self.data.qfrc_applied[self._dadr] = self._tau_applied + self._robot_model.gravity(self._q_meas)
         mujoco.mj_step(self.model, self.data)
+        self._measure()
+
+    def _measure(self) -> None:
+        noise_q, noise_qd = encoder_noise(self._noise_rng, self.profile, panda_limits.N_JOINTS)
+        self._q_meas = self.data.qpos[self._qadr] + noise_q
+        self._qd_meas = self.data.qvel[self._dadr] + noise_qd
 
     # --- state -------------------------------------------------------------------
     @property
@@ -122,11 +208,28 @@ class PandaSim:
 
     @property
     def q(self) -> np.ndarray:
-        return self.data.qpos[self._qadr].copy()
+        """Joint position the robot reports (rad), with the profile's encoder noise."""
+        return self._q_meas.copy()
 
     @property
     def qd(self) -> np.ndarray:
+        """Joint velocity the robot reports (rad/s), with the profile's encoder noise."""
+        return self._qd_meas.copy()
+
+    @property
+    def q_true(self) -> np.ndarray:
+        """Ground-truth joint position (rad), for evaluation only."""
+        return self.data.qpos[self._qadr].copy()
+
+    @property
+    def qd_true(self) -> np.ndarray:
+        """Ground-truth joint velocity (rad/s), for evaluation only."""
         return self.data.qvel[self._dadr].copy()
+
+    @property
+    def tau_commanded(self) -> np.ndarray:
+        """The gravity-free torque acting in the last step (after the latency queue)."""
+        return self._tau_applied.copy()
 
     @property
     def tau_measured(self) -> np.ndarray:
@@ -148,6 +251,31 @@ class PandaSim:
         if self._box_body < 0:
             raise RuntimeError(f"the {self.task} scene has no box")
         return self.data.xpos[self._box_body].copy(), self.data.xquat[self._box_body].copy()
+
+    def obstacles(self) -> list[dict]:
+        """Obstacles of this episode (ground truth): kind ("cuboid", "sphere", "cylinder"),
+        position (world, m), quaternion (w, x, y, z), size (MuJoCo half sizes: cuboid
+        half-extents, sphere radius, cylinder radius and half-height), rgba,
+        bounding_radius. Empty for scenes without obstacles."""
+        return [o.as_dict() for o in self._obstacles]
+
+    def _obstacle_contacts(self) -> list[tuple[int, int]]:
+        if self._slots is None:
+            return []
+        active = set(self._slots.active_geoms())
+        hits = []
+        for i in range(self.data.ncon):
+            g1, g2 = int(self.data.contact.geom1[i]), int(self.data.contact.geom2[i])
+            if (g1 in active and g2 in self._arm_geoms) or (g2 in active and g1 in self._arm_geoms):
+                hits.append((g1, g2))
+        return hits
+
+    def in_collision_with_obstacle(self) -> bool:
+        """True when any part of the arm (links, hand, fingers) touches an obstacle.
+
+        Reads the contacts MuJoCo found at the start of the last step (or at
+        reset), i.e. at most 1 ms old."""
+        return bool(self._obstacle_contacts())
 
     def render(self, width: int = 128, height: int = 128, camera: str = CAMERA) -> np.ndarray:
         """RGB image (height, width, 3) uint8 from the scene camera."""

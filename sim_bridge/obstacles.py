@@ -1,0 +1,156 @@
+"""Obstacles of the ``obstacle`` scene: sampling and placing them as true obstacles.
+
+The thesis (chapter 7) samples obstacle positions "to be true obstacles with
+respect to the goal": here the first obstacle always intersects the straight
+segment from the start TCP position to the goal, and further obstacles lie
+near that segment, so that the straight-line reach collides and the policy
+has to go around. Every reset re-samples each obstacle's kind, pose, size and
+colour. Sizes follow MuJoCo's half-size convention.
+"""
+from __future__ import annotations
+
+import colorsys
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+KINDS = ("cuboid", "sphere", "cylinder")
+MAX_OBSTACLES = 3
+PARK_Z = -5.0  # unused slots wait under the floor, out of sight and out of reach
+
+# Half sizes (m): cuboid half-extents, sphere radius, cylinder radius and half-height.
+CUBOID_HALF_RANGE = (0.025, 0.05)
+SPHERE_RADIUS_RANGE = (0.03, 0.055)
+CYLINDER_RADIUS_RANGE = (0.02, 0.04)
+CYLINDER_HALF_HEIGHT_RANGE = (0.05, 0.10)
+# Where along start -> goal the obstacles sit (fraction of the segment).
+SEGMENT_FRACTION_RANGE = (0.3, 0.75)
+MIN_GOAL_DISTANCE = 0.25  # m from the start TCP, so that obstacles fit between
+START_CLEARANCE = 0.08  # m between an obstacle's bounding sphere and the start TCP (the hand is ~0.1 m wide)
+GOAL_CLEARANCE = 0.04  # m between an obstacle's bounding sphere and the goal
+TABLE_CLEARANCE = 0.01  # m between an obstacle's bounding sphere and the table top
+
+
+@dataclass
+class Obstacle:
+    kind: str
+    position: np.ndarray  # world frame, m
+    quaternion: np.ndarray  # w, x, y, z
+    size: np.ndarray  # MuJoCo half sizes: (hx, hy, hz) | (r,) | (r, half_height)
+    rgba: np.ndarray
+
+    @property
+    def bounding_radius(self) -> float:
+        return bounding_radius(self.kind, self.size)
+
+    def as_dict(self) -> dict:
+        return {"kind": self.kind, "position": self.position.copy(), "quaternion": self.quaternion.copy(),
+                "size": self.size.copy(), "rgba": self.rgba.copy(), "bounding_radius": self.bounding_radius}
+
+
+def bounding_radius(kind: str, size: np.ndarray) -> float:
+    if kind == "cuboid":
+        return float(np.linalg.norm(size))
+    if kind == "sphere":
+        return float(size[0])
+    return float(np.hypot(size[0], size[1]))
+
+
+def _sample_size(rng: np.random.Generator, kind: str) -> np.ndarray:
+    if kind == "cuboid":
+        return rng.uniform(*CUBOID_HALF_RANGE, size=3)
+    if kind == "sphere":
+        return np.array([rng.uniform(*SPHERE_RADIUS_RANGE)])
+    return np.array([rng.uniform(*CYLINDER_RADIUS_RANGE), rng.uniform(*CYLINDER_HALF_HEIGHT_RANGE)])
+
+
+def _sample_colour(rng: np.random.Generator) -> np.ndarray:
+    r, g, b = colorsys.hsv_to_rgb(rng.uniform(), rng.uniform(0.6, 1.0), rng.uniform(0.6, 1.0))
+    return np.array([r, g, b, 1.0])
+
+
+def _inner_radius(kind: str, size: np.ndarray) -> float:
+    """Radius of a sphere around the centre that lies inside the obstacle."""
+    return float(np.min(size))
+
+
+def sample_obstacles(rng: np.random.Generator, start: np.ndarray, goal: np.ndarray, n: int,
+                     max_tries: int = 500) -> list[Obstacle] | None:
+    """n obstacles between ``start`` and ``goal``, or None if none fit (the caller re-samples the goal)."""
+    axis = goal - start
+    length = float(np.linalg.norm(axis))
+    axis = axis / length
+    # Two unit vectors perpendicular to the path, for lateral offsets.
+    helper = np.array([0.0, 0.0, 1.0]) if abs(axis[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    side = np.cross(axis, helper)
+    side /= np.linalg.norm(side)
+    up = np.cross(side, axis)
+    placed: list[Obstacle] = []
+    for _ in range(max_tries):
+        if len(placed) == n:
+            return placed
+        kind = KINDS[rng.integers(len(KINDS))]
+        size = _sample_size(rng, kind)
+        rb = bounding_radius(kind, size)
+        t = rng.uniform(*SEGMENT_FRACTION_RANGE)
+        # The first obstacle blocks the straight line (offset within its inner
+        # radius); the others sit near the path, blocking the obvious detours.
+        reach = 0.5 * _inner_radius(kind, size) if not placed else 1.5 * rb
+        angle = rng.uniform(0, 2 * np.pi)
+        offset = rng.uniform(0, reach) * (np.cos(angle) * side + np.sin(angle) * up)
+        centre = start + t * length * axis + offset
+        if (np.linalg.norm(centre - start) < rb + START_CLEARANCE
+                or np.linalg.norm(centre - goal) < rb + GOAL_CLEARANCE
+                or centre[2] - rb < TABLE_CLEARANCE
+                or any(np.linalg.norm(centre - o.position) < rb + o.bounding_radius for o in placed)):
+            continue
+        yaw = rng.uniform(-np.pi, np.pi) if kind == "cuboid" else 0.0
+        quaternion = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+        placed.append(Obstacle(kind, centre, quaternion, size, _sample_colour(rng)))
+    return placed if len(placed) == n else None
+
+
+class ObstacleSlots:
+    """The obstacle bodies of a compiled ``obstacle`` scene: one mocap body per slot and kind."""
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self.model = model
+        self.geoms: dict[tuple[int, str], int] = {}
+        self.mocap: dict[tuple[int, str], int] = {}
+        self.materials: dict[tuple[int, str], int] = {}
+        for slot in range(MAX_OBSTACLES):
+            for kind in KINDS:
+                name = f"obstacle{slot}_{kind}"
+                self.geoms[slot, kind] = model.geom(name).id
+                self.mocap[slot, kind] = int(model.body_mocapid[model.body(name).id])
+                self.materials[slot, kind] = int(model.geom_matid[model.geom(name).id])
+        self.geom_ids = frozenset(self.geoms.values())
+        self.active: list[tuple[int, str]] = []
+
+    def place(self, data: mujoco.MjData, obstacles: list[Obstacle]) -> None:
+        if len(obstacles) > MAX_OBSTACLES:
+            raise ValueError(f"at most {MAX_OBSTACLES} obstacles, got {len(obstacles)}")
+        m = self.model
+        for i, key in enumerate(self.geoms):
+            data.mocap_pos[self.mocap[key]] = [0.3 * i, 0.0, PARK_Z]
+            data.mocap_quat[self.mocap[key]] = [1.0, 0.0, 0.0, 0.0]
+        self.active = []
+        for slot, obstacle in enumerate(obstacles):
+            key = (slot, obstacle.kind)
+            geom = self.geoms[key]
+            size = np.zeros(3)
+            size[:len(obstacle.size)] = obstacle.size
+            m.geom_size[geom] = size
+            # Collision culling reads these, so they must follow the new size.
+            m.geom_rbound[geom] = obstacle.bounding_radius
+            half = {"cuboid": size, "sphere": np.full(3, size[0]),
+                    "cylinder": np.array([size[0], size[0], size[1]])}[obstacle.kind]
+            m.geom_aabb[geom] = [0.0, 0.0, 0.0, *half]
+            m.mat_rgba[self.materials[key]] = obstacle.rgba
+            data.mocap_pos[self.mocap[key]] = obstacle.position
+            data.mocap_quat[self.mocap[key]] = obstacle.quaternion
+            self.active.append(key)
+
+    def active_geoms(self) -> list[int]:
+        return [self.geoms[key] for key in self.active]

@@ -1,0 +1,95 @@
+"""Dynamics profiles: the training simulator (``nominal``) and the stand-in for the real robot (``gap``).
+
+``nominal`` is the MuJoCo model exactly as compiled from the one Panda URDF,
+so the robot's internal Pinocchio model (its gravity compensation) is exact.
+
+``gap`` plays the real Panda of a sim-to-real deployment. Its physics differ
+from what the robot's internal model (and a policy trained in ``nominal``)
+assumes, by amounts of the order reported for the Panda (Gaz et al., "Dynamic
+identification of the Franka Emika Panda robot", RA-L 2019: Coulomb friction
+of a few tenths of N m, viscous friction up to ~0.5 N m s/rad; reflected rotor
+inertia ~0.1 kg m^2 on the large joints):
+
+- joint Coulomb friction ``frictionloss`` (N m),
+- joint viscous damping (N m s/rad),
+- rotor armature, the reflected rotor inertia (kg m^2),
+- an unmodelled 0.3 kg payload 2 cm past the TCP (a grasped tool the
+  nominal gravity compensation does not know: the arm sags slightly),
+- joint-encoder noise on the reported position and velocity,
+- a command latency of 3 ms (3 physics steps between command and effect).
+
+The gravity compensation stays nominal in both profiles, as on a real robot
+with an unknown load.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from sim_bridge.panda_model import TCP_FRAME
+from sim_bridge.scenes import arm_addresses
+
+
+@dataclass(frozen=True)
+class DynamicsProfile:
+    name: str
+    frictionloss: tuple[float, ...] | None = None  # N m per joint; None keeps the URDF's
+    damping: tuple[float, ...] | None = None  # N m s / rad per joint
+    armature: tuple[float, ...] | None = None  # kg m^2 per joint
+    payload_mass: float = 0.0  # kg, rigidly attached to the TCP body
+    payload_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m, in the TCP frame
+    payload_radius: float = 0.03  # m, payload treated as a solid sphere for its inertia
+    encoder_noise_q: float = 0.0  # rad, std of the reported joint position
+    encoder_noise_qd: float = 0.0  # rad/s, std of the reported joint velocity
+    latency_steps: int = 0  # physics steps (1 ms) between a command and its effect
+
+    def apply(self, model: mujoco.MjModel) -> None:
+        """Change a freshly compiled scene model in place to this profile's physics."""
+        _, dadr = arm_addresses(model)
+        if self.frictionloss is not None:
+            model.dof_frictionloss[dadr] = self.frictionloss
+        if self.damping is not None:
+            model.dof_damping[dadr] = self.damping
+        if self.armature is not None:
+            model.dof_armature[dadr] = self.armature
+        if self.payload_mass > 0.0:
+            body = model.body(TCP_FRAME).id
+            if model.body_mass[body] > 0.0:
+                raise RuntimeError(f"{TCP_FRAME} already has a mass; the payload would replace it")
+            model.body_mass[body] = self.payload_mass
+            model.body_ipos[body] = self.payload_offset
+            model.body_inertia[body] = 0.4 * self.payload_mass * self.payload_radius ** 2
+        # Derived constants (subtree masses, solver weights) follow the new inertias.
+        data = mujoco.MjData(model)
+        mujoco.mj_setConst(model, data)
+
+
+NOMINAL = DynamicsProfile(name="nominal")
+GAP = DynamicsProfile(
+    name="gap",
+    frictionloss=(0.5, 0.5, 0.4, 0.4, 0.2, 0.2, 0.15),
+    damping=(0.4, 0.4, 0.3, 0.3, 0.1, 0.1, 0.05),
+    armature=(0.1, 0.1, 0.1, 0.1, 0.05, 0.05, 0.05),
+    payload_mass=0.3,
+    payload_offset=(0.0, 0.0, 0.02),
+    encoder_noise_q=5e-5,
+    encoder_noise_qd=2e-3,
+    latency_steps=3,
+)
+PROFILES: dict[str, DynamicsProfile] = {p.name: p for p in (NOMINAL, GAP)}
+
+
+def profile_by_name(name: str) -> DynamicsProfile:
+    try:
+        return PROFILES[name]
+    except KeyError:
+        raise ValueError(f"unknown dynamics profile {name!r}; expected one of {tuple(PROFILES)}") from None
+
+
+def encoder_noise(rng: np.random.Generator, profile: DynamicsProfile, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """One sample of position and velocity noise of the joint encoders."""
+    if profile.encoder_noise_q == 0.0 and profile.encoder_noise_qd == 0.0:
+        return np.zeros(n), np.zeros(n)
+    return rng.normal(0.0, profile.encoder_noise_q, n), rng.normal(0.0, profile.encoder_noise_qd, n)
