@@ -1,0 +1,110 @@
+"""Controller settings with their defaults and validation (shared by the node and training)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields, replace
+
+import numpy as np
+
+from sim_bridge import panda_limits
+
+# libfranka's joint impedance example (examples/joint_impedance_control.cpp).
+DEFAULT_STIFFNESS = (600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0)  # N m / rad
+DEFAULT_DAMPING = (50.0, 50.0, 50.0, 50.0, 30.0, 25.0, 15.0)  # N m s / rad
+
+# Cartesian position space: a box in front of the robot (world = base frame),
+# holding every reach goal and the table region of the push task, and the
+# neutral TCP position (0.307, 0, 0.487).
+DEFAULT_WORKSPACE_LOW = (0.20, -0.45, 0.02)  # m
+DEFAULT_WORKSPACE_HIGH = (0.80, 0.45, 0.70)  # m
+
+
+def _vec(value, n: int, name: str) -> np.ndarray:
+    arr = np.array(value, dtype=float).reshape(-1)
+    if arr.size == 1:
+        arr = np.full(n, float(arr[0]))
+    if arr.size != n:
+        raise ValueError(f"{name} needs {n} values (or one for all), got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Everything an action-space controller needs besides the space and the policy step.
+
+    stiffness, damping: diagonal joint impedance gains (K: N m/rad, D: N m s/rad).
+    velocity_scale: JV/CV joint velocity targets are bounded by velocity_scale * QD_MAX.
+    workspace_low/high: the CP target box (m, world frame).
+    max_linear_speed: CV bound per axis and CP speed clip (m/s).
+    max_linear_acceleration: default c of the CV delta spaces (m/s^2).
+    cartesian_gain: proportional gain of CP, xd_d = k (x_d - x) (1/s).
+    orientation_gain: gain of the orientation-hold term of the IK (1/s).
+    nullspace_gain: pull of the null-space term towards Q_NEUTRAL (1/s).
+    ik_damping: damping of the least-squares pseudo-inverse.
+    c: delta-space constant (scalar or one per action dimension); None: the
+       bound of the derivative of the controlled variable (see action_spaces).
+    safety: the deployment safety layer on or off.
+    lowpass_cutoff: cutoff of the target low-pass filter (Hz).
+    torque_rate_limit: the 1000 N m/s torque-rate limit (part of the safety layer).
+    """
+    stiffness: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_STIFFNESS))
+    damping: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_DAMPING))
+    velocity_scale: float = 1.0
+    workspace_low: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_WORKSPACE_LOW))
+    workspace_high: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_WORKSPACE_HIGH))
+    max_linear_speed: float = 0.5
+    max_linear_acceleration: float = 5.0
+    cartesian_gain: float = 4.0
+    orientation_gain: float = 4.0
+    nullspace_gain: float = 2.0
+    ik_damping: float = 0.01
+    c: np.ndarray | float | None = None
+    safety: bool = False
+    lowpass_cutoff: float = 5.0
+    torque_rate_limit: bool = True
+
+    def __post_init__(self) -> None:
+        n = panda_limits.N_JOINTS
+        set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
+        for name in ("stiffness", "damping"):
+            arr = _vec(getattr(self, name), n, name)
+            if np.any(arr < 0):
+                raise ValueError(f"{name} must be non-negative, got {arr.tolist()}")
+            set_(name, arr)
+        for name in ("workspace_low", "workspace_high"):
+            set_(name, _vec(getattr(self, name), 3, name))
+        if np.any(self.workspace_high <= self.workspace_low):
+            raise ValueError(f"workspace_high {self.workspace_high.tolist()} must exceed "
+                             f"workspace_low {self.workspace_low.tolist()} on every axis")
+        if not 0.0 < self.velocity_scale <= 1.0:
+            raise ValueError(f"velocity_scale must lie in (0, 1], got {self.velocity_scale}")
+        for name in ("max_linear_speed", "max_linear_acceleration", "cartesian_gain",
+                     "lowpass_cutoff"):
+            value = float(getattr(self, name))
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be positive, got {value}")
+            set_(name, value)
+        for name in ("orientation_gain", "nullspace_gain", "ik_damping"):
+            value = float(getattr(self, name))
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be non-negative, got {value}")
+            set_(name, value)
+        if self.c is not None:
+            c = np.array(self.c, dtype=float).reshape(-1)
+            if c.size == 0:
+                c = None
+            elif not np.all(np.isfinite(c)) or np.any(c <= 0):
+                raise ValueError(f"c must be positive, got {c.tolist()}")
+            set_("c", c)
+        set_("safety", bool(self.safety))
+
+    @property
+    def joint_velocity_limit(self) -> np.ndarray:
+        return self.velocity_scale * panda_limits.QD_MAX
+
+    def with_(self, **changes) -> "ControllerConfig":
+        return replace(self, **changes)
+
+
+CONFIG_FIELDS = tuple(f.name for f in fields(ControllerConfig))

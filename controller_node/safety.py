@@ -1,0 +1,123 @@
+"""The deployment safety layer: low-pass filter, rate limiter, torque limiter.
+
+On the real Panda, libfranka applies these to every 1 kHz command (first the
+low-pass filter, then ``limitRate``); the thesis deploys with them and trains
+without them, because a rate limiter breaks the Markov property. Their logic
+follows libfranka 0.9 (``lowpass_filter.cpp``, ``rate_limiting.cpp``), with one
+difference: libfranka differentiates the robot's last commanded positions,
+this limiter keeps its own (position, velocity, acceleration) state.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from sim_bridge import panda_limits
+
+
+def lowpass_gain(dt: float, cutoff_hz: float) -> float:
+    """libfranka's first-order filter gain for one sample of ``dt`` seconds."""
+    if cutoff_hz <= 0.0 or dt <= 0.0:
+        raise ValueError(f"cutoff ({cutoff_hz} Hz) and sample time ({dt} s) must be positive")
+    return dt / (dt + 1.0 / (2.0 * np.pi * cutoff_hz))
+
+
+class LowPassFilter:
+    """First-order low-pass ``y <- y + g (x - y)``, ``g = dt / (dt + 1 / (2 pi f_c))``.
+
+    The gain is recomputed from each call's ``dt``, so one filter serves any
+    control rate; its -3 dB point is ``cutoff_hz`` (to a few percent below
+    about a tenth of the sample rate).
+    """
+
+    def __init__(self, cutoff_hz: float, initial: np.ndarray) -> None:
+        lowpass_gain(1e-3, cutoff_hz)  # validates the cutoff
+        self.cutoff_hz = float(cutoff_hz)
+        self.value = np.array(initial, dtype=float)
+
+    def reset(self, value: np.ndarray) -> None:
+        self.value = np.array(value, dtype=float)
+
+    def __call__(self, x: np.ndarray, dt: float) -> np.ndarray:
+        g = lowpass_gain(dt, self.cutoff_hz)
+        self.value = self.value + g * (np.asarray(x, dtype=float) - self.value)
+        return self.value.copy()
+
+
+def max_rate_limiter_dt(max_acceleration: np.ndarray = panda_limits.QDD_MAX,
+                        max_jerk: np.ndarray = panda_limits.QDDD_MAX) -> float:
+    """Longest sample time for which :class:`JointRateLimiter` provably keeps its limits.
+
+    The acceleration bound ``(J / A) (v_max - v)`` keeps the velocity below
+    its limit and the jerk below J only while ``(J / A) dt <= 1``; for the
+    Panda J / A = 500 1/s, so up to 2 ms.
+    """
+    return float(np.min(np.asarray(max_acceleration) / np.asarray(max_jerk)))
+
+
+class JointRateLimiter:
+    """libfranka's ``limitRate`` for joint position commands, per joint.
+
+    From the commanded position it derives the velocity, clips the jerk, then
+    the acceleration to ``min(A, (J / A) (V - v))`` (so that the velocity can
+    still be braked within the jerk limit), and integrates. The output
+    position, velocity and acceleration never exceed V, A and J as long as
+    the state starts within them and ``dt <= max_rate_limiter_dt()``.
+    """
+
+    def __init__(self, initial_position: np.ndarray,
+                 max_velocity: np.ndarray = panda_limits.QD_MAX,
+                 max_acceleration: np.ndarray = panda_limits.QDD_MAX,
+                 max_jerk: np.ndarray = panda_limits.QDDD_MAX) -> None:
+        self.max_velocity = np.array(max_velocity, dtype=float)
+        self.max_acceleration = np.array(max_acceleration, dtype=float)
+        self.max_jerk = np.array(max_jerk, dtype=float)
+        if np.any(self.max_velocity <= 0) or np.any(self.max_acceleration <= 0) or np.any(self.max_jerk <= 0):
+            raise ValueError("rate limits must be positive")
+        self.max_dt = max_rate_limiter_dt(self.max_acceleration, self.max_jerk)
+        self.reset(initial_position)
+
+    def reset(self, position: np.ndarray, velocity: np.ndarray | None = None) -> None:
+        self.position = np.array(position, dtype=float)
+        v = np.zeros_like(self.position) if velocity is None else np.asarray(velocity, dtype=float)
+        self.velocity = np.clip(v, -self.max_velocity, self.max_velocity)
+        self.acceleration = np.zeros_like(self.position)
+
+    def __call__(self, commanded_position: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Limited position and velocity for the next sample."""
+        if not 0.0 < dt <= self.max_dt + 1e-12:
+            raise ValueError(f"rate limiter sample time {dt} s outside (0, {self.max_dt}] s")
+        v_max, a_max, j_max = self.max_velocity, self.max_acceleration, self.max_jerk
+        commanded_velocity = (np.asarray(commanded_position, dtype=float) - self.position) / dt
+        jerk = ((commanded_velocity - self.velocity) / dt - self.acceleration) / dt
+        acceleration = self.acceleration + np.clip(jerk, -j_max, j_max) * dt
+        safe_max = np.minimum(j_max / a_max * (v_max - self.velocity), a_max)
+        safe_min = np.maximum(j_max / a_max * (-v_max - self.velocity), -a_max)
+        acceleration = np.clip(acceleration, safe_min, safe_max)
+        self.velocity = self.velocity + acceleration * dt
+        self.acceleration = acceleration
+        self.position = self.position + self.velocity * dt
+        return self.position.copy(), self.velocity.copy()
+
+
+class TorqueLimiter:
+    """Torque saturation at TAU_MAX and, optionally, libfranka's 1000 N m/s rate limit."""
+
+    def __init__(self, rate_limit: bool = True,
+                 max_torque: np.ndarray = panda_limits.TAU_MAX,
+                 max_rate: float = panda_limits.TAU_RATE_MAX) -> None:
+        self.rate_limit = bool(rate_limit)
+        self.max_torque = np.array(max_torque, dtype=float)
+        self.max_rate = float(max_rate)
+        self.last = np.zeros_like(self.max_torque)
+
+    def reset(self, tau: np.ndarray | None = None) -> None:
+        self.last = np.zeros_like(self.max_torque) if tau is None else np.array(tau, dtype=float)
+
+    def __call__(self, tau: np.ndarray, dt: float) -> np.ndarray:
+        tau = np.asarray(tau, dtype=float)
+        if self.rate_limit:
+            step = self.max_rate * dt
+            tau = np.clip(tau, self.last - step, self.last + step)
+        tau = np.clip(tau, -self.max_torque, self.max_torque)
+        self.last = tau.copy()
+        return tau
