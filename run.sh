@@ -74,7 +74,7 @@ case "$cmd" in
   test)
     environment
     cd "$ROOT"
-    exec python -m pytest -p no:cacheprovider "$@" test
+    exec python -m pytest -p no:cacheprovider "$@"  # testpaths = test (setup.cfg)
     ;;
   bench)
     # Every benchmark script prints its figures; none is a test.

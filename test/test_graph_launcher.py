@@ -1,0 +1,102 @@
+"""The graph launcher: logs, prefixes, stop-all and restart policies, clean shutdown."""
+import sys
+import textwrap
+import time
+
+import pytest
+
+from sim_bridge.graph_launcher import GraphLauncher, NodeSpec
+
+
+def script(tmp_path, name, body):
+    path = tmp_path / f"{name}.py"
+    path.write_text(textwrap.dedent(body))
+    return [sys.executable, "-u", str(path)]
+
+
+FOREVER = """
+    import signal, sys, time
+    def stop(*_):
+        print("got SIGINT, exiting"); sys.exit(0)
+    signal.signal(signal.SIGINT, stop)
+    print("up")
+    while True:
+        time.sleep(0.01)
+"""
+
+DIES = """
+    import sys, time
+    print("working")
+    time.sleep(0.3)
+    sys.exit(3)
+"""
+
+
+def test_a_dying_node_stops_the_whole_graph(tmp_path):
+    lines = []
+    launcher = GraphLauncher(
+        [NodeSpec("steady", script(tmp_path, "steady", FOREVER), ros_node=False),
+         NodeSpec("fragile", script(tmp_path, "fragile", DIES), ros_node=False)],
+        params_file=None, log_dir=tmp_path / "logs", on_exit="stop", echo=lines.append)
+    code = launcher.run(duration=20)
+    assert code == 1
+    assert launcher.exit_codes["fragile"] == [3]
+    assert launcher.exit_codes["steady"] == [0], "the others get SIGINT and exit cleanly"
+    assert "[fragile] working" in lines and "[steady] up" in lines
+    assert "got SIGINT, exiting" in (tmp_path / "logs" / "steady.log").read_text()
+    assert "working" in (tmp_path / "logs" / "fragile.log").read_text()
+
+
+def test_restart_policy_restarts_only_the_dead_node(tmp_path):
+    launcher = GraphLauncher(
+        [NodeSpec("steady", script(tmp_path, "steady", FOREVER), ros_node=False),
+         NodeSpec("fragile", script(tmp_path, "fragile", DIES), ros_node=False)],
+        params_file=None, log_dir=tmp_path / "logs", on_exit="restart", max_restarts=2, echo=None)
+    code = launcher.run(duration=30)
+    assert code == 1, "stops once the restarts are used up"
+    assert launcher.exit_codes["fragile"] == [3, 3, 3]
+    assert launcher.exit_codes["steady"] == [0]
+    assert (tmp_path / "logs" / "fragile.log").read_text().count("working") == 3
+
+
+def test_duration_ends_with_clean_shutdown_and_ros_arguments(tmp_path):
+    params = tmp_path / "params.yaml"
+    params.write_text("steady:\n  ros__parameters:\n    x: 1\n")
+    echo_args = """
+        import signal, sys, time
+        signal.signal(signal.SIGINT, lambda *_: sys.exit(0))
+        print(" ".join(sys.argv[1:]))
+        while True:
+            time.sleep(0.01)
+    """
+    launcher = GraphLauncher([NodeSpec("steady", script(tmp_path, "steady", echo_args))],
+                             params_file=params, log_dir=tmp_path / "logs", echo=None)
+    start = time.monotonic()
+    assert launcher.run(duration=1.0) == 0
+    assert time.monotonic() - start < 15
+    logged = (tmp_path / "logs" / "steady.log").read_text()
+    assert f"--ros-args -r __node:=steady --params-file {params.resolve()}" in logged
+    assert launcher.exit_codes["steady"] == [0]
+
+
+def test_a_node_ignoring_sigint_is_terminated(tmp_path):
+    stubborn = """
+        import signal, time
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        print("up")
+        while True:
+            time.sleep(0.01)
+    """
+    launcher = GraphLauncher([NodeSpec("stubborn", script(tmp_path, "stubborn", stubborn), ros_node=False)],
+                             params_file=None, log_dir=tmp_path / "logs", echo=None, shutdown_timeout=1.0)
+    assert launcher.run(duration=0.5) == 0
+    assert launcher.exit_codes["stubborn"] and launcher.exit_codes["stubborn"][0] != 0
+
+
+def test_bad_configuration_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="on_exit"):
+        GraphLauncher([], None, tmp_path, on_exit="ignore")
+    with pytest.raises(ValueError, match="unique"):
+        GraphLauncher([NodeSpec("a", ["true"]), NodeSpec("a", ["true"])], None, tmp_path)
+    with pytest.raises(FileNotFoundError):
+        GraphLauncher([NodeSpec("a", ["true"])], tmp_path / "missing.yaml", tmp_path)
