@@ -1,0 +1,46 @@
+"""The beta-VAE architecture of thesis appendix B.2.2.1 and its checkpoints."""
+import torch
+from torch import nn
+
+from policy_node.perception.model import BetaVAE, VAEConfig, load_checkpoint, save_checkpoint
+
+
+def test_encoder_is_five_conv_relu_batchnorm_layers_with_thesis_channels():
+    model = BetaVAE(VAEConfig(latent_dim=8))
+    layers = list(model.encoder.features)
+    convs = [m for m in layers if isinstance(m, nn.Conv2d)]
+    assert [c.out_channels for c in convs] == [6, 32, 64, 128, 256]
+    for i, conv in enumerate(convs):
+        k = layers.index(conv)
+        assert isinstance(layers[k + 1], nn.ReLU) and isinstance(layers[k + 2], nn.BatchNorm2d)
+    mean_head, log_std_head = list(model.encoder.mean), list(model.encoder.log_std)
+    assert [type(m) for m in mean_head] == [nn.Linear, nn.BatchNorm1d, nn.Tanh]
+    assert [type(m) for m in log_std_head] == [nn.Linear, nn.BatchNorm1d]
+
+
+def test_shapes_and_tanh_bounded_mean():
+    torch.manual_seed(0)
+    model = BetaVAE(VAEConfig(latent_dim=8))
+    x = torch.rand(4, 3, 128, 128) * 10  # out-of-range input drives the mean towards saturation
+    logits, mean, log_var = model(x)
+    assert logits.shape == x.shape
+    assert mean.shape == log_var.shape == (4, 8)
+    assert torch.all(mean.abs() <= 1.0)
+
+
+def test_checkpoint_round_trip_keeps_the_encoder_output(tmp_path):
+    torch.manual_seed(0)
+    model = BetaVAE(VAEConfig(latent_dim=8))
+    model(torch.rand(16, 3, 128, 128))  # gives batch norm non-trivial running statistics
+    model.eval()
+    path = tmp_path / "vae.pt"
+    save_checkpoint(model, path, {"mean_image": torch.zeros(128, 128, 3, dtype=torch.uint8)})
+    loaded, extra = load_checkpoint(path)
+    x = torch.rand(2, 3, 128, 128)
+    with torch.no_grad():
+        m0, v0 = model.encoder(x)
+        m1, v1 = loaded.encoder(x)
+    # Stored in float16: equal to half precision.
+    assert torch.allclose(m0, m1, atol=5e-3) and torch.allclose(v0, v1, atol=5e-2)
+    assert extra["mean_image"].shape == (128, 128, 3)
+    assert not loaded.training
