@@ -54,9 +54,10 @@ Every space but JT ends in the joint impedance law tau = K (q_d - q) + D (qd_d -
 
 q_d is clipped to [Q_MIN, Q_MAX]. Torques are always saturated at TAU_MAX (the motors can do no
 more). With ``safety=True`` (deployment) every tick also passes q_d through a first-order low-pass
-(5 Hz) and libfranka's ``limitRate`` (velocity, acceleration, jerk; the limited velocity becomes
-qd_d), and the torque through the 1000 N m/s rate limit; JT gets only the torque limits, as in the
-thesis. The rate limiter needs control ticks of at most 2 ms.
+(5 Hz) and a rate limiter (velocity, acceleration, jerk; its velocity becomes qd_d): Ruckig as an
+online filter by default, or libfranka's ``limitRate`` (``rate_limiter="libfranka"``, ticks of at
+most 2 ms); then the torque through the 1000 N m/s rate limit. JT gets only the torque limits, as
+in the thesis.
 
 Metrics (:mod:`controller_node.metrics`): ECV from the joint velocity targets at each
 :meth:`set_action` (for JT: from the measured joint velocity, the only motion it implies); NTE
@@ -72,7 +73,7 @@ import numpy as np
 from controller_node.cartesian import CartesianIK
 from controller_node.config import ControllerConfig
 from controller_node.metrics import EpisodeMetrics, MetricsRecorder, StepMetrics, normalized_tracking_error
-from controller_node.safety import JointRateLimiter, LowPassFilter, TorqueLimiter, max_rate_limiter_dt
+from controller_node.safety import LowPassFilter, TorqueLimiter, make_rate_limiter
 from sim_bridge import panda_limits
 
 BASE_SPACES = ("JT", "JP", "JV", "CP", "CV")
@@ -141,7 +142,7 @@ class ActionSpaceController:
                    if self.spec.cartesian else None)
         self.metrics = MetricsRecorder()
         self.lowpass = LowPassFilter(self.config.lowpass_cutoff, np.zeros(N))
-        self.rate_limiter = JointRateLimiter(np.zeros(N))
+        self.rate_limiter = make_rate_limiter(self.config.rate_limiter, np.zeros(N))
         self.torque_limiter = TorqueLimiter(rate_limit=self.config.safety and self.config.torque_rate_limit)
         self.holding = False
         self.reset(panda_limits.Q_NEUTRAL, np.zeros(N))
@@ -266,9 +267,11 @@ class ActionSpaceController:
             self._q_d = np.clip(self._q_d + self._qd_d * dt, panda_limits.Q_MIN, panda_limits.Q_MAX)
         if cfg.safety:
             if dt > self.rate_limiter.max_dt + 1e-12:
-                raise ValueError(f"the safety layer needs control ticks of at most "
-                                 f"{max_rate_limiter_dt() * 1e3:.1f} ms, got {dt * 1e3:.2f} ms")
-            self._q_cmd, self._qd_cmd = self.rate_limiter(self.lowpass(self._q_d, dt), dt)
+                raise ValueError(f"the {cfg.rate_limiter} rate limiter needs control ticks of at most "
+                                 f"{self.rate_limiter.max_dt * 1e3:.1f} ms, got {dt * 1e3:.2f} ms")
+            previous = self.lowpass.value
+            smoothed = self.lowpass(self._q_d, dt)
+            self._q_cmd, self._qd_cmd = self.rate_limiter(smoothed, dt, (smoothed - previous) / dt)
         else:
             self._q_cmd, self._qd_cmd = self._q_d.copy(), self._qd_d.copy()
         tau = cfg.stiffness * (self._q_cmd - q) + cfg.damping * (self._qd_cmd - qd)

@@ -47,6 +47,8 @@ class ControllerConfig:
     safety: the deployment safety layer on or off.
     lowpass_cutoff: cutoff of the target low-pass filter (Hz).
     torque_rate_limit: the 1000 N m/s torque-rate limit (part of the safety layer).
+    rate_limiter: "ruckig" (online filter, default) or "libfranka" (limitRate; needs ticks <= 2 ms
+       and nearly feasible targets, see controller_node.safety).
     """
     stiffness: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_STIFFNESS))
     damping: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_DAMPING))
@@ -63,6 +65,7 @@ class ControllerConfig:
     safety: bool = False
     lowpass_cutoff: float = 5.0
     torque_rate_limit: bool = True
+    rate_limiter: str = "ruckig"
 
     def __post_init__(self) -> None:
         n = panda_limits.N_JOINTS
@@ -98,6 +101,8 @@ class ControllerConfig:
                 raise ValueError(f"c must be positive, got {c.tolist()}")
             set_("c", c)
         set_("safety", bool(self.safety))
+        if self.rate_limiter not in ("ruckig", "libfranka"):
+            raise ValueError(f"rate_limiter must be 'ruckig' or 'libfranka', got {self.rate_limiter!r}")
 
     @property
     def joint_velocity_limit(self) -> np.ndarray:

@@ -6,12 +6,23 @@ without them, because a rate limiter breaks the Markov property. Their logic
 follows libfranka 0.9 (``lowpass_filter.cpp``, ``rate_limiting.cpp``), with one
 difference: libfranka differentiates the robot's last commanded positions,
 this limiter keeps its own (position, velocity, acceleration) state.
+
+libfranka's ``limitRate`` only repairs commands that are nearly feasible
+already (it has no position-level braking: a far target makes it overshoot
+and cycle around it). The action spaces' targets are not (a JP action jumps),
+so the default rate limiter is :class:`RuckigRateLimiter`, Ruckig used as an
+online filter: every tick it replans a time-optimal jerk-limited motion from
+its own state to the target and takes one step of it, which never leaves the
+limits and settles on a reachable target.
 """
 from __future__ import annotations
 
 import numpy as np
+from ruckig import InputParameter, OutputParameter, Result, Ruckig, Synchronization
 
 from sim_bridge import panda_limits
+
+RATE_LIMITERS = ("ruckig", "libfranka")
 
 
 def lowpass_gain(dt: float, cutoff_hz: float) -> float:
@@ -82,8 +93,9 @@ class JointRateLimiter:
         self.velocity = np.clip(v, -self.max_velocity, self.max_velocity)
         self.acceleration = np.zeros_like(self.position)
 
-    def __call__(self, commanded_position: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        """Limited position and velocity for the next sample."""
+    def __call__(self, commanded_position: np.ndarray, dt: float,
+                 commanded_velocity: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Limited position and velocity for the next sample (``commanded_velocity`` unused)."""
         if not 0.0 < dt <= self.max_dt + 1e-12:
             raise ValueError(f"rate limiter sample time {dt} s outside (0, {self.max_dt}] s")
         v_max, a_max, j_max = self.max_velocity, self.max_acceleration, self.max_jerk
@@ -97,6 +109,79 @@ class JointRateLimiter:
         self.acceleration = acceleration
         self.position = self.position + self.velocity * dt
         return self.position.copy(), self.velocity.copy()
+
+
+class RuckigRateLimiter:
+    """Ruckig as an online filter on joint position targets, within V, A and J at any sample time.
+
+    Each call plans, per joint, the time-optimal jerk-limited motion from the
+    filter's (position, velocity, acceleration) to the commanded position and
+    velocity (clipped to the velocity limit) and advances it by ``dt``.
+    """
+
+    def __init__(self, initial_position: np.ndarray,
+                 max_velocity: np.ndarray = panda_limits.QD_MAX,
+                 max_acceleration: np.ndarray = panda_limits.QDD_MAX,
+                 max_jerk: np.ndarray = panda_limits.QDDD_MAX) -> None:
+        self.max_velocity = np.array(max_velocity, dtype=float)
+        self.max_acceleration = np.array(max_acceleration, dtype=float)
+        self.max_jerk = np.array(max_jerk, dtype=float)
+        if np.any(self.max_velocity <= 0) or np.any(self.max_acceleration <= 0) or np.any(self.max_jerk <= 0):
+            raise ValueError("rate limits must be positive")
+        self.max_dt = float("inf")
+        n = self.max_velocity.size
+        self._input, self._output = InputParameter(n), OutputParameter(n)
+        self._input.max_velocity = self.max_velocity.tolist()
+        self._input.max_acceleration = self.max_acceleration.tolist()
+        self._input.max_jerk = self.max_jerk.tolist()
+        self._input.synchronization = Synchronization.No  # per joint, like limitRate
+        self._otg: Ruckig | None = None
+        self._otg_dt = 0.0
+        self._fallback = JointRateLimiter(initial_position, max_velocity, max_acceleration, max_jerk)
+        self.failures = 0
+        self.reset(initial_position)
+
+    def reset(self, position: np.ndarray, velocity: np.ndarray | None = None) -> None:
+        self.position = np.array(position, dtype=float)
+        v = np.zeros_like(self.position) if velocity is None else np.asarray(velocity, dtype=float)
+        self.velocity = np.clip(v, -self.max_velocity, self.max_velocity)
+        self.acceleration = np.zeros_like(self.position)
+
+    def __call__(self, commanded_position: np.ndarray, dt: float,
+                 commanded_velocity: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Limited position and velocity for the next sample."""
+        if not dt > 0.0:
+            raise ValueError(f"rate limiter sample time must be positive, got {dt}")
+        if self._otg is None or dt != self._otg_dt:
+            self._otg, self._otg_dt = Ruckig(self.max_velocity.size, dt), dt
+        inp, out = self._input, self._output
+        target_velocity = (np.zeros_like(self.position) if commanded_velocity is None else
+                           np.clip(commanded_velocity, -self.max_velocity, self.max_velocity))
+        inp.current_position = self.position.tolist()
+        inp.current_velocity = self.velocity.tolist()
+        inp.current_acceleration = self.acceleration.tolist()
+        inp.target_position = np.asarray(commanded_position, dtype=float).tolist()
+        inp.target_velocity = target_velocity.tolist()
+        result = self._otg.update(inp, out)
+        if result in (Result.Working, Result.Finished):
+            self.position = np.array(out.new_position)
+            self.velocity = np.array(out.new_velocity)
+            self.acceleration = np.array(out.new_acceleration)
+        else:  # never seen; libfranka's rule keeps the limits from the same state
+            self.failures += 1
+            fb = self._fallback
+            fb.position, fb.velocity, fb.acceleration = self.position, self.velocity, self.acceleration
+            self.position, self.velocity = fb(commanded_position, min(dt, fb.max_dt))
+            self.acceleration = fb.acceleration.copy()
+        return self.position.copy(), self.velocity.copy()
+
+
+def make_rate_limiter(kind: str, initial_position: np.ndarray) -> JointRateLimiter | RuckigRateLimiter:
+    if kind == "ruckig":
+        return RuckigRateLimiter(initial_position)
+    if kind == "libfranka":
+        return JointRateLimiter(initial_position)
+    raise ValueError(f"unknown rate limiter {kind!r}; expected one of {RATE_LIMITERS}")
 
 
 class TorqueLimiter:

@@ -1,0 +1,123 @@
+"""The deployment safety layer: rate limiter (property test), low-pass -3 dB point, torque limits."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from controller_node.action_spaces import make_controller
+from controller_node.safety import (JointRateLimiter, LowPassFilter, RuckigRateLimiter, TorqueLimiter,
+                                   max_rate_limiter_dt)
+from sim_bridge import panda_limits
+
+DT = 1e-3
+TOL = 1 + 1e-6  # floating-point slack on the finite differences
+
+
+def derivatives(positions: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Velocity, acceleration and jerk of a sampled trajectory, by backward differences."""
+    v = np.diff(positions, axis=0) / dt
+    a = np.diff(v, axis=0) / dt
+    return v, a, np.diff(a, axis=0) / dt
+
+
+def assert_within_limits(positions: np.ndarray, dt: float) -> None:
+    v, a, j = derivatives(positions, dt)
+    assert np.all(np.abs(v) <= panda_limits.QD_MAX * TOL), np.abs(v).max(axis=0)
+    assert np.all(np.abs(a) <= panda_limits.QDD_MAX * TOL), np.abs(a).max(axis=0)
+    assert np.all(np.abs(j) <= panda_limits.QDDD_MAX * TOL), np.abs(j).max(axis=0)
+
+
+# Commands: a random walk of jumps, holds and ramps, all far beyond the limits.
+segment = st.tuples(st.integers(1, 60), arrays(np.float64, 7, elements=st.floats(-3.0, 3.0)),
+                    st.sampled_from(["jump", "ramp"]))
+
+
+@pytest.mark.parametrize("limiter_class", [RuckigRateLimiter, JointRateLimiter])
+@settings(max_examples=40, deadline=None)
+@given(segments=st.lists(segment, min_size=1, max_size=8), dt=st.sampled_from([1e-3, 5e-4, 2e-3]))
+def test_rate_limited_targets_never_exceed_velocity_acceleration_and_jerk_limits(limiter_class, segments, dt):
+    start = panda_limits.Q_NEUTRAL.copy()
+    limiter = limiter_class(start)
+    commands, last = [], start
+    for length, target, shape in segments:
+        for k in range(1, length + 1):
+            commands.append(target if shape == "jump" else last + (target - last) * k / length)
+        last = target
+    out = [start] + [limiter(c, dt)[0] for c in commands]
+    assert_within_limits(np.array([start, start] + out), dt)
+
+
+@pytest.mark.parametrize("rate_limiter", ["ruckig", "libfranka"])
+@settings(max_examples=20, deadline=None)
+@given(actions=st.lists(arrays(np.float64, 7, elements=st.floats(-1.0, 1.0)), min_size=2, max_size=10))
+def test_controller_with_safety_commands_feasible_targets_for_any_jp_actions(rate_limiter, actions):
+    """JP is the worst case (a target jump every policy step); the safety layer smooths it."""
+    ctrl = make_controller("JP", 1 / 60, safety=True, rate_limiter=rate_limiter)
+    q = panda_limits.Q_NEUTRAL.copy()
+    ctrl.reset(q, np.zeros(7))
+    commanded = [q, q]
+    for a in actions:
+        ctrl.set_action(a, q, np.zeros(7))
+        for _ in range(17):
+            ctrl.torque(q, np.zeros(7), DT)
+            commanded.append(ctrl.targets[0])
+    assert_within_limits(np.array(commanded), DT)
+
+
+@pytest.mark.parametrize("dt", [1e-3, 1 / 120])
+def test_ruckig_filter_settles_on_a_reachable_target(dt):
+    limiter = RuckigRateLimiter(np.zeros(7))
+    target = np.full(7, 0.5)
+    for _ in range(int(3.0 / dt)):
+        p, v = limiter(target, dt)
+    assert limiter.failures == 0
+    np.testing.assert_allclose(p, target, atol=1e-6)
+    np.testing.assert_allclose(v, 0.0, atol=1e-6)
+
+
+def test_libfranka_limiter_refuses_samples_beyond_its_guarantee():
+    assert max_rate_limiter_dt() == pytest.approx(2e-3)
+    with pytest.raises(ValueError, match="sample time"):
+        JointRateLimiter(np.zeros(7))(np.ones(7), 1 / 120)
+
+
+def lowpass_gain_at(frequency: float, cutoff: float, dt: float) -> float:
+    filt = LowPassFilter(cutoff, np.zeros(1))
+    t = np.arange(0, 4.0, dt)
+    x = np.sin(2 * np.pi * frequency * t)
+    y = np.array([filt(np.array([xi]), dt)[0] for xi in x])
+    settled = t > 2.0
+    return float(np.max(np.abs(y[settled])) / np.max(np.abs(x[settled])))
+
+
+@pytest.mark.parametrize("cutoff", [5.0, 2.0])
+def test_lowpass_is_3db_down_at_the_cutoff_within_10_percent(cutoff):
+    frequencies = np.linspace(0.5 * cutoff, 1.5 * cutoff, 41)
+    gains = np.array([lowpass_gain_at(f, cutoff, DT) for f in frequencies])
+    assert np.all(np.diff(gains) < 0)
+    f_3db = float(np.interp(-1 / np.sqrt(2), -gains, frequencies))
+    assert f_3db == pytest.approx(cutoff, rel=0.10)
+    assert lowpass_gain_at(cutoff / 20, cutoff, DT) > 0.99
+
+
+def test_lowpass_rejects_a_non_positive_cutoff():
+    with pytest.raises(ValueError, match="cutoff"):
+        LowPassFilter(0.0, np.zeros(7))
+
+
+@settings(max_examples=50, deadline=None)
+@given(torques=st.lists(arrays(np.float64, 7, elements=st.floats(-500.0, 500.0)), min_size=1, max_size=50))
+def test_torques_are_saturated_and_rate_limited(torques):
+    limiter = TorqueLimiter(rate_limit=True)
+    out = [np.zeros(7)] + [limiter(t, DT) for t in torques]
+    out = np.array(out)
+    assert np.all(np.abs(out) <= panda_limits.TAU_MAX)
+    assert np.all(np.abs(np.diff(out, axis=0)) <= panda_limits.TAU_RATE_MAX * DT * TOL)
+
+
+def test_saturation_without_the_rate_limit():
+    limiter = TorqueLimiter(rate_limit=False)
+    np.testing.assert_allclose(limiter(np.full(7, 1e3), DT), panda_limits.TAU_MAX)
