@@ -7,6 +7,7 @@ PYTHON_PACKAGES = ("sim_bridge", "controller_node", "policy_node", "thor_tracker
 # An executable is listed here only once it does real work.
 EXECUTABLES = {
     "model_check": "sim_bridge.model_check:main",
+    "thor_tracker": "thor_tracker_node.node:main",
 }
 
 setup(
