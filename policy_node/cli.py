@@ -1,0 +1,109 @@
+"""Commands: ``policy_train`` (one run), ``policy_eval`` (figures, optional shipping), ``policy_study``.
+
+All three are ROS-free; each accepts ``--help``. Runs go to
+``runs/policy/<task>/<space>/seed<k>/`` (git-ignored) unless ``--out`` says otherwise.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+from pathlib import Path
+
+from controller_node.action_spaces import ACTION_SPACES
+
+ROOT = Path(__file__).resolve().parent.parent
+RUNS = ROOT / "runs" / "policy"
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def run_dir(task: str, space: str, seed: int, runs: Path = RUNS) -> Path:
+    return Path(runs) / task / space / f"seed{seed}"
+
+
+def _task_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--task", choices=("reach", "push"), default="reach")
+    p.add_argument("--control-hz", type=int, default=120, help="controller rate in training (120 as the thesis; up to 1000)")
+    p.add_argument("--profile", default="nominal_rotor", help="simulator profile (nominal_rotor, nominal, gap)")
+
+
+def train_main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="policy_train", description="Train one PPO policy (task, action space, seed).")
+    _task_arg(p)
+    p.add_argument("--space", choices=ACTION_SPACES, default="JV")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--steps", type=int, default=100_000, help="environment steps (policy steps at 60 Hz)")
+    p.add_argument("--out", type=Path, default=None, help="run directory (default runs/policy/<task>/<space>/seed<k>)")
+    p.add_argument("--threads", type=int, default=1, help="torch threads (1 on the shared machine)")
+    p.add_argument("--box-orientation", action="store_true", help="push: observe the box yaw (ground truth only)")
+    args = p.parse_args(argv)
+    from policy_node.training import TrainConfig, train
+
+    config = TrainConfig(task=args.task, action_space=args.space, seed=args.seed, total_steps=args.steps,
+                         control_hz=args.control_hz, profile=args.profile, threads=args.threads,
+                         box_orientation=args.box_orientation)
+    out = args.out or run_dir(args.task, args.space, args.seed)
+    command = "policy_train " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
+    path = train(config, out, command=command)
+    print(f"saved {path}")
+    return 0
+
+
+def eval_main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="policy_eval",
+                                description="Evaluate a trained policy (SR, ACC, ECV, NTE); JSON + markdown.")
+    p.add_argument("model", type=Path, help="model.zip of a run (its train.json next to it) or of a shipped policy")
+    p.add_argument("--profile", default=None, help="simulator profile (default: the one it was trained in)")
+    p.add_argument("--control-hz", type=int, default=None, help="controller rate (default: the training rate)")
+    p.add_argument("--safety", action="store_true", help="with the deployment safety layer")
+    p.add_argument("--push-episodes", type=int, default=30)
+    p.add_argument("--out", type=Path, default=None, help="output prefix (default: <model dir>/eval)")
+    p.add_argument("--ship", action="store_true", help="copy into policy_node/policies and update the manifest")
+    args = p.parse_args(argv)
+    from stable_baselines3 import PPO
+
+    from policy_node.evaluation import evaluate, write_reports
+    from policy_node.policy_store import ship
+
+    meta_path = args.model.with_name("train.json")
+    if not meta_path.is_file():
+        meta_path = args.model.with_name("policy.json")
+    meta = json.loads(meta_path.read_text())
+    model = PPO.load(args.model, device="cpu")
+    summary = evaluate(model, meta["task"], meta["action_space"], profile=args.profile or meta["profile"],
+                       control_hz=args.control_hz or meta["control_hz"], push_episodes=args.push_episodes,
+                       safety=args.safety, box_orientation=meta["observation_spec"]["name"] == "push_pose")
+    out = args.out or args.model.with_name("eval")
+    write_reports([summary], out, f"{meta['task']} {meta['action_space']}")
+    print(json.dumps({k: v for k, v in summary.items() if k != "per_episode"}, indent=1))
+    if args.ship:
+        print(f"shipped {ship(args.model.parent, summary)}")
+    return 0
+
+
+def study_main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(
+        prog="policy_study",
+        description="The action-space study of one task: train every (space, seed) run that is missing, "
+                    "evaluate all, write the Table 6.1-like table (markdown + CSV) and learning curves (PNG).")
+    _task_arg(p)
+    p.add_argument("--spaces", nargs="+", choices=ACTION_SPACES, default=list(ACTION_SPACES))
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
+    p.add_argument("--steps", type=int, default=80_000, help="training steps of each run")
+    p.add_argument("--stages", type=int, default=4, help="training stages reported in the table")
+    p.add_argument("--jobs", type=int, default=1, help="training processes at once (2 at most here)")
+    p.add_argument("--no-train", action="store_true", help="only aggregate the runs that exist")
+    p.add_argument("--ship", action="store_true", help="ship the best-evaluated seed of every space")
+    p.add_argument("--out", type=Path, default=RESULTS)
+    args = p.parse_args(argv)
+    from policy_node.study import run_study
+
+    run_study(task=args.task, spaces=args.spaces, seeds=args.seeds, steps=args.steps, stages=args.stages,
+              jobs=args.jobs, train_missing=not args.no_train, ship_best=args.ship, out=args.out,
+              control_hz=args.control_hz, profile=args.profile, runs=RUNS)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(train_main())

@@ -1,0 +1,179 @@
+"""Gymnasium environments ``PandaReach-v0`` and ``PandaPush-v0`` on the simulation core.
+
+The simulator is :class:`sim_bridge.simulation.PandaSim` (1 ms physics, the
+robot adds g(q)), the action space one of
+:data:`controller_node.action_spaces.ACTION_SPACES` through ``make_controller``
+(the very implementation of the controller node), the observation
+:class:`policy_node.observation.ObservationBuilder` (the one of the policy
+node), the reward :mod:`policy_node.rewards` (thesis B.1).
+
+Rates: the policy acts at ``policy_hz`` (60), the controller computes torques
+at ``control_hz`` (120 as in the thesis; up to 1000, the robot's rate), the
+physics runs at 1 kHz; see :mod:`policy_node.timing` for the exact split.
+The safety layer (low-pass, rate limiter) is off in training, as in the thesis
+(it breaks the Markov property); ``safety=True`` turns it on for evaluation.
+
+Profiles: ``nominal`` and ``gap`` are the simulator's
+(:mod:`sim_bridge.profiles`); ``nominal_rotor`` (the training default) is
+``nominal`` plus a rotor armature of 0.1 kg m^2 on every joint, the order of
+the Panda's reflected rotor inertia. Why: ``nominal`` has no armature, and the
+libfranka impedance gains of the controller are then unstable on the light
+wrist joints — joint 7 (D = 15 N m s/rad) oscillates at the torque limit
+even at 1 kHz, joints 5-7 diverge at 120 Hz. With the armature every space
+holds still at 120 Hz. (``gap`` has armature and is stable.)
+
+Episodes: a time limit only (``truncated``), no early termination.
+``max_episode_steps`` defaults to 200 for reach (3.3 s; the arm needs < 2 s)
+and 400 for push (6.7 s, Table B.1's episode length).
+Success, checked on the final step (``info["is_success"]``):
+reach: TCP within ``success_radius`` (5 cm) of the goal;
+push: box centre within ``success_radius`` (5 cm, on the table plane) of its goal.
+Push domain randomization: box mass 0.2–0.6 kg, friction 0.3–0.8, yaw ±45°,
+sampled per episode by the simulator's reset.
+
+``reset(options=...)``: ``{"episode_seed": s}`` replays the simulator's
+episode ``s``; ``{"goal": xyz}`` (reach) sets the goal, for the evaluation grid.
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from controller_node.action_spaces import ACTION_SPACES, make_controller
+from policy_node import rewards
+from policy_node.observation import ObservationBuilder, ObservationSpec, box_yaw
+from policy_node.timing import boundary, check_rates
+from sim_bridge.profiles import NOMINAL, DynamicsProfile, profile_by_name
+from sim_bridge.simulation import PandaSim
+
+SUCCESS_RADIUS = 0.05  # m
+DEFAULT_EPISODE_STEPS = {"reach": 200, "push": 400}
+TRAINING_PROFILE = "nominal_rotor"
+ROTOR_ARMATURE = 0.1  # kg m^2, every joint
+
+
+def resolve_profile(name: str) -> DynamicsProfile:
+    """A simulator profile by name, ``nominal_rotor`` included (see the module notes)."""
+    if name == TRAINING_PROFILE:
+        return replace(NOMINAL, name=TRAINING_PROFILE, armature=(ROTOR_ARMATURE,) * 7)
+    return profile_by_name(name)
+
+
+class PandaEnv(gym.Env):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 60}
+
+    def __init__(self, task: str = "reach", action_space: str = "JV", control_hz: int = 120,
+                 policy_hz: int = 60, profile: str = TRAINING_PROFILE, seed: int | None = None,
+                 max_episode_steps: int | None = None, safety: bool = False,
+                 box_orientation: bool = False, success_radius: float = SUCCESS_RADIUS,
+                 reward_weights: rewards.RewardWeights | None = None,
+                 render_mode: str | None = None, controller_config: dict | None = None) -> None:
+        if task not in DEFAULT_EPISODE_STEPS:
+            raise ValueError(f"unknown task {task!r}; expected reach or push")
+        if action_space not in ACTION_SPACES:
+            raise ValueError(f"unknown action space {action_space!r}; expected one of {', '.join(ACTION_SPACES)}")
+        check_rates(policy_hz, control_hz)
+        self.task, self.space_name = task, action_space
+        self.policy_hz, self.control_hz = int(policy_hz), int(control_hz)
+        self.max_episode_steps = int(max_episode_steps or DEFAULT_EPISODE_STEPS[task])
+        self.success_radius = float(success_radius)
+        self.render_mode = render_mode
+        self.weights = reward_weights or (rewards.REACH_WEIGHTS if task == "reach" else rewards.PUSH_WEIGHTS)
+        self.profile = resolve_profile(profile)
+        self.sim = PandaSim(task, seed=0 if seed is None else int(seed), profile=self.profile)
+        self.controller = make_controller(action_space, policy_dt=1.0 / policy_hz, safety=safety,
+                                          **(controller_config or {}))
+        self.obs_spec = ObservationSpec(task, box_orientation=box_orientation)
+        self.builder = ObservationBuilder(self.obs_spec)
+        self._goal_site = self.sim.model.site("goal").id
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (self.controller.dim,), dtype=np.float32)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.obs_spec.dim,), dtype=np.float32)
+        self._seed = seed
+        self._prev_action = np.zeros(self.controller.dim)
+        self._tau = np.zeros(7)
+        self._k = 0
+        self._tick = 0
+        self._next_tick = 0
+        self._physics = 0
+        if seed is not None:
+            self.np_random, _ = gym.utils.seeding.np_random(int(seed))
+
+    # --- gymnasium API -------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = options or {}
+        episode_seed = options.get("episode_seed")
+        if episode_seed is None:
+            episode_seed = int(self.np_random.integers(0, 2**31 - 1))
+        self.sim.reset(seed=int(episode_seed))
+        if "goal" in options:
+            if self.task != "reach":
+                raise ValueError("a goal option is for reach; push episodes are chosen by episode_seed")
+            goal = np.asarray(options["goal"], dtype=float).reshape(3)
+            self.sim.episode.goal = goal.copy()
+            self.sim.model.site_pos[self._goal_site] = goal
+        q, qd = self.sim.q, self.sim.qd
+        self.controller.reset(q, qd)
+        self._prev_action[:] = 0.0
+        self._tau[:] = 0.0
+        self._k = self._tick = self._next_tick = self._physics = 0
+        return self._observation(q, qd), {"episode_seed": int(episode_seed)}
+
+    def step(self, action):
+        a = np.clip(np.asarray(action, dtype=float).reshape(-1), -1.0, 1.0)
+        sim, ctrl = self.sim, self.controller
+        ctrl.set_action(a, sim.q, sim.qd)
+        end = boundary(self._k + 1, self.policy_hz)
+        for n in range(self._physics, end):
+            if n == self._next_tick:
+                self._tick += 1
+                self._next_tick = boundary(self._tick, self.control_hz)
+                self._tau = ctrl.torque(sim.q, sim.qd, (self._next_tick - n) * 1e-3)
+            sim.step(self._tau)
+        self._physics = end
+        self._k += 1
+        q, qd = sim.q, sim.qd
+        tcp = sim.tcp_position()
+        if self.task == "reach":
+            reward, terms = rewards.reach_reward(tcp, sim.goal, q, qd, a, self._prev_action, self.weights)
+            distance = float(np.linalg.norm(tcp - sim.goal))
+        else:
+            box = sim.box_pose()[0]
+            reward, terms = rewards.push_reward(tcp, box, sim.goal, q, qd, a, self._prev_action, self.weights)
+            distance = float(np.linalg.norm(box[:2] - sim.goal[:2]))
+        self._prev_action[:] = a
+        truncated = self._k >= self.max_episode_steps
+        info: dict[str, Any] = {"distance": distance, "terms": terms}
+        if truncated:
+            metrics = ctrl.episode_metrics()
+            info.update(is_success=distance < self.success_radius, ecv=metrics.ecv, nte=metrics.nte)
+        return self._observation(q, qd), float(reward), False, truncated, info
+
+    def render(self):
+        if self.render_mode == "rgb_array":
+            return self.sim.render(128, 128)
+        return None
+
+    def close(self) -> None:
+        self.sim.close()
+
+    # --- helpers -------------------------------------------------------------------
+    def _observation(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        sim = self.sim
+        if self.task == "reach":
+            return self.builder.build(q, qd, sim.goal)
+        position, quaternion = sim.box_pose()
+        return self.builder.build(q, qd, sim.goal, box_position=position,
+                                  box_yaw_rad=box_yaw(quaternion) if self.obs_spec.box_orientation else None)
+
+
+def register_envs() -> None:
+    for env_id, task in (("PandaReach-v0", "reach"), ("PandaPush-v0", "push")):
+        if env_id not in gym.registry:
+            gym.register(id=env_id, entry_point="policy_node.envs:PandaEnv", kwargs={"task": task})
+
+
+register_envs()

@@ -1,0 +1,213 @@
+"""policy: a thin rclpy shell over :class:`policy_node.runtime.PolicyRuntime`.
+
+Subscribes JOINT_STATES, GOAL and, for push, the box position (the tracker's
+OBJECT_POSITION, or with ``object_source: ground_truth`` the simulator's
+GT_OBJECT_POSE, for debugging); publishes msg_defs/PolicyAction on
+POLICY_ACTION at ``rate_hz`` on the node clock (wall time, or /clock with
+``use_sim_time``). When an input is missing or stale it publishes nothing (the
+controller then holds the arm) and says so once; it says so again when it
+resumes. A bad message is logged and dropped; the node keeps running.
+"""
+from __future__ import annotations
+
+import sys
+
+USAGE = """usage: policy [--help] [--ros-args --params-file policy_node/config/policy.yaml]
+
+Run a trained policy: /joint_states + /goal (+ the box position for push) ->
+msg_defs/PolicyAction on /policy/action at 60 Hz. Stops publishing while an
+input is stale.
+
+ROS parameters:
+  policy_path          (string, "")      model.zip of a trained policy (its policy.json next to it);
+                                         "" = the shipped policy of task/action_space
+  task                 (string, reach)   reach | push
+  action_space         (string, JV)      must be the policy's (JT JP JV CP CV OI_/MI_ JP JV CP CV)
+  observation_spec     (string, "")      "" = the task's (reach | push); push_pose needs ground truth
+  object_source        (string, tracker) tracker (/tracker/object_position) | ground_truth
+                                         (/sim/ground_truth/object_pose, debugging only)
+  rate_hz              (double, 60.0)    action rate
+  joint_state_timeout  (double, 0.1)     s without /joint_states before the node goes quiet
+  object_timeout       (double, 0.25)    s without a box position before the node goes quiet
+  goal_timeout         (double, 0.0)     s; 0 = the goal never goes stale
+"""
+
+
+class ConfigError(ValueError):
+    pass
+
+
+def default_policy_path(task: str, action_space: str) -> str:
+    from policy_node.policy_store import policy_dir
+    return str(policy_dir(task, action_space) / "model.zip")
+
+
+def _make_node():
+    import numpy as np
+    from geometry_msgs.msg import PointStamped, PoseStamped
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from msg_defs.msg import PolicyAction
+    from policy_node.observation import box_yaw
+    from policy_node.runtime import PolicyRuntime, RuntimeConfig
+    from sim_bridge import panda_limits
+    from sim_bridge.topics import (GOAL, GT_OBJECT_POSE, JOINT_STATES, OBJECT_POSITION, POLICY_ACTION,
+                                   WORLD_FRAME, qos_for)
+
+    class PolicyNode(Node):
+        def __init__(self) -> None:
+            super().__init__("policy")
+            p = {name: self.declare_parameter(name, default).value for name, default in (
+                ("policy_path", ""), ("task", "reach"), ("action_space", "JV"), ("observation_spec", ""),
+                ("object_source", "tracker"), ("rate_hz", 60.0), ("joint_state_timeout", 0.1),
+                ("object_timeout", 0.25), ("goal_timeout", 0.0))}
+            rate = float(p.pop("rate_hz"))
+            if not 0.0 < rate <= 1000.0:
+                raise ConfigError(f"rate_hz must be in (0, 1000], got {rate}")
+            if not p["policy_path"]:
+                p["policy_path"] = default_policy_path(p["task"], p["action_space"])
+            try:
+                self.runtime = PolicyRuntime(RuntimeConfig(**{k: (float(v) if "timeout" in k else v)
+                                                              for k, v in p.items()}))
+            except (ValueError, FileNotFoundError) as e:
+                raise ConfigError(str(e)) from e
+            self.config = self.runtime.config
+            self._index = {name: i for i, name in enumerate(panda_limits.JOINT_NAMES)}
+            self.seq = 0
+            self.published = 0
+            self.dropped = 0
+            self._quiet_reason: str | None = "starting"
+            self.pub = self.create_publisher(PolicyAction, POLICY_ACTION.name, qos_for(POLICY_ACTION))
+            self.create_subscription(JointState, JOINT_STATES.name, self.on_joint_state, qos_for(JOINT_STATES))
+            self.create_subscription(PointStamped, GOAL.name, self.on_goal, qos_for(GOAL))
+            if self.runtime.needs_object:
+                if self.config.object_source == "tracker":
+                    self.create_subscription(PointStamped, OBJECT_POSITION.name, self.on_object_point,
+                                             qos_for(OBJECT_POSITION))
+                else:
+                    self.create_subscription(PoseStamped, GT_OBJECT_POSE.name, self.on_object_pose,
+                                             qos_for(GT_OBJECT_POSE))
+            self.create_timer(1.0 / rate, self.on_timer)
+            info = self.runtime.info
+            self.get_logger().info(
+                f"policy {self.config.policy_path}: {info['task']}/{info['action_space']}, seed {info.get('seed')}, "
+                f"{info.get('steps')} steps, observation {self.runtime.spec.name} v{self.runtime.spec.version}; "
+                f"publishing {POLICY_ACTION.name} at {rate:g} Hz")
+
+        def _now(self) -> float:
+            return self.get_clock().now().nanoseconds * 1e-9
+
+        def _drop(self, what: str, reason: str) -> None:
+            self.dropped += 1
+            self.get_logger().error(f"dropped {what}: {reason} [{self.dropped} dropped so far]")
+
+        def on_joint_state(self, msg: JointState) -> None:
+            try:
+                if msg.name:
+                    missing = [n for n in panda_limits.JOINT_NAMES if n not in msg.name]
+                    if missing:
+                        raise ValueError(f"joints {missing} missing")
+                    idx = [list(msg.name).index(n) for n in panda_limits.JOINT_NAMES]
+                else:
+                    idx = list(range(7))
+                if len(msg.position) < len(idx) or len(msg.velocity) < len(idx):
+                    raise ValueError(f"{len(msg.position)} positions, {len(msg.velocity)} velocities")
+                q = np.array([msg.position[i] for i in idx])
+                qd = np.array([msg.velocity[i] for i in idx])
+                self.runtime.set_joint_state(q, qd, self._now())
+            except (ValueError, IndexError) as e:
+                self._drop("joint state", str(e))
+
+        def _check_frame(self, frame: str) -> None:
+            if frame not in ("", WORLD_FRAME):
+                raise ValueError(f"frame {frame!r}, expected {WORLD_FRAME!r}")
+
+        def on_goal(self, msg: PointStamped) -> None:
+            try:
+                self._check_frame(msg.header.frame_id)
+                self.runtime.set_goal(np.array([msg.point.x, msg.point.y, msg.point.z]), self._now())
+                self.get_logger().info(f"goal {msg.point.x:.3f} {msg.point.y:.3f} {msg.point.z:.3f}")
+            except ValueError as e:
+                self._drop("goal", str(e))
+
+        def on_object_point(self, msg: PointStamped) -> None:
+            try:
+                self._check_frame(msg.header.frame_id)
+                self.runtime.set_object(np.array([msg.point.x, msg.point.y, msg.point.z]), self._now())
+            except ValueError as e:
+                self._drop("object position", str(e))
+
+        def on_object_pose(self, msg: PoseStamped) -> None:
+            try:
+                self._check_frame(msg.header.frame_id)
+                p, o = msg.pose.position, msg.pose.orientation
+                self.runtime.set_object(np.array([p.x, p.y, p.z]), self._now(), yaw=box_yaw(np.array([o.w, o.x, o.y, o.z])))
+            except ValueError as e:
+                self._drop("object pose", str(e))
+
+        def on_timer(self) -> None:
+            now = self._now()
+            try:
+                action, reason = self.runtime.decide(now)
+            except ValueError as e:
+                action, reason = None, f"bad observation: {e}"
+            if action is None:
+                if reason != self._quiet_reason:
+                    self.get_logger().warning(f"not publishing: {reason}")
+                    self._quiet_reason = reason
+                return
+            if self._quiet_reason is not None:
+                self.get_logger().info("inputs fresh: publishing actions")
+                self._quiet_reason = None
+            msg = PolicyAction()
+            msg.header.stamp = self.get_clock().now().to_msg()
+            msg.header.frame_id = WORLD_FRAME
+            msg.action_space = self.config.action_space
+            msg.data = action.tolist()
+            msg.seq = self.seq
+            self.seq += 1
+            self.pub.publish(msg)
+            self.published += 1
+
+    return PolicyNode
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = list(sys.argv[1:] if argv is None else argv)
+    own = args[:args.index("--ros-args")] if "--ros-args" in args else args
+    if "-h" in own or "--help" in own:
+        print(USAGE)
+        return 0
+    if own:
+        print(f"policy: unknown arguments {own}\n{USAGE}", file=sys.stderr)
+        return 2
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.experimental import EventsExecutor
+
+    rclpy.init(args=["policy", *args])
+    node = None
+    try:
+        try:
+            node = _make_node()()
+        except ConfigError as e:
+            rclpy.logging.get_logger("policy").fatal(f"configuration error: {e}")
+            return 2
+        executor = EventsExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.get_logger().info(f"published {node.published} actions, dropped {node.dropped} messages")
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

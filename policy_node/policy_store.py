@@ -1,0 +1,63 @@
+"""Shipped policies: ``policies/<task>/<space>/model.zip`` + ``policy.json``, and one manifest.
+
+``policy.json`` is what the policy node checks a policy against its
+parameters with: task, action space, observation spec (name, version,
+layout), control rate and profile it was trained with. ``manifest.json`` (in
+:data:`POLICY_ROOT`) lists every shipped policy with its training command,
+steps and evaluation figures.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+from policy_node.observation import spec_by_name
+
+POLICY_ROOT = Path(__file__).resolve().parent / "policies"
+MANIFEST = POLICY_ROOT / "manifest.json"
+
+
+def policy_dir(task: str, action_space: str, root: Path = POLICY_ROOT) -> Path:
+    return Path(root) / task / action_space
+
+
+def read_policy_info(model_path: Path) -> dict:
+    """The ``policy.json`` next to a model file (clear error if missing)."""
+    info_path = Path(model_path).with_name("policy.json")
+    if not info_path.is_file():
+        raise FileNotFoundError(f"{info_path} is missing: a policy needs its policy.json "
+                                "(task, action space, observation spec)")
+    return json.loads(info_path.read_text())
+
+
+def check_policy(info: dict, task: str, action_space: str, observation_spec: str) -> None:
+    """Raise ValueError when a policy does not fit what the caller will feed and expect."""
+    if info.get("task") != task:
+        raise ValueError(f"policy is for task {info.get('task')!r}, configured task is {task!r}")
+    if info.get("action_space") != action_space:
+        raise ValueError(f"policy acts in action space {info.get('action_space')!r}, "
+                         f"configured action space is {action_space!r}")
+    spec_by_name(observation_spec).check(info.get("observation_spec", {}))
+
+
+def ship(run_dir: Path, evaluation: dict, root: Path = POLICY_ROOT) -> Path:
+    """Copy a training run's model into the policy tree with its policy.json; update the manifest."""
+    run_dir = Path(run_dir)
+    train = json.loads((run_dir / "train.json").read_text())
+    dest = policy_dir(train["task"], train["action_space"], root)
+    dest.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(run_dir / "model.zip", dest / "model.zip")
+    figures = {k: v for k, v in evaluation.items() if k != "per_episode"}
+    info = {key: train[key] for key in ("task", "action_space", "seed", "steps", "control_hz", "profile",
+                                        "observation_spec", "command")}
+    info["evaluation"] = figures
+    (dest / "policy.json").write_text(json.dumps(info, indent=2) + "\n")
+    manifest_path = Path(root) / "manifest.json"
+    manifest = json.loads(manifest_path.read_text()) if manifest_path.is_file() else {"policies": []}
+    manifest["policies"] = [p for p in manifest["policies"]
+                            if (p["task"], p["action_space"]) != (info["task"], info["action_space"])]
+    manifest["policies"].append({"path": str((dest / "model.zip").relative_to(root)), **info})
+    manifest["policies"].sort(key=lambda p: (p["task"], p["action_space"]))
+    manifest_path.write_text(json.dumps(manifest, indent=1) + "\n")
+    return dest / "model.zip"

@@ -1,0 +1,170 @@
+"""The action-space study of one task: runs, the Table 6.1-like table, learning curves.
+
+Table 6.1 of the thesis reports the episodic reward (ER) at several stages of
+training, mean ± std over seeds. Here a stage is a fraction i / stages of the
+study's step budget; the ER of a run at a stage is the mean return of its
+training episodes that ended in the last half-stage before it (the reward of
+the exploring policy, as in the thesis, not of a separate evaluation). The
+table also carries the evaluation figures (SR, ACC, ECV, NTE; see
+:mod:`policy_node.evaluation`) of the final models, mean ± std over seeds.
+
+A run trained longer than the budget (e.g. the shipped JV policy) still
+reports its ER at the study's stages; its evaluation is of its final model
+(the table's ``steps`` column says how many steps that is).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from policy_node.training import read_episodes
+
+
+def stage_rewards(out_dir: Path, budget: int, stages: int) -> list[float]:
+    steps, returns = read_episodes(out_dir)
+    half = budget / stages / 2.0
+    values = []
+    for i in range(1, stages + 1):
+        end = budget * i / stages
+        sel = (steps > end - half) & (steps <= end)
+        values.append(float(np.mean(returns[sel])) if np.any(sel) else float("nan"))
+    return values
+
+
+def _train_subprocess(task: str, space: str, seed: int, steps: int, control_hz: int, profile: str,
+                      out: Path) -> int:
+    cmd = [sys.executable, "-m", "policy_node.cli", "--task", task, "--space", space, "--seed", str(seed),
+           "--steps", str(steps), "--control-hz", str(control_hz), "--profile", profile, "--out", str(out)]
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "train.log", "w") as log:
+        return subprocess.call(["nice", "-n", "10", *cmd], stdout=log, stderr=subprocess.STDOUT)
+
+
+def _evaluation(out_dir: Path, refresh: bool = False) -> dict:
+    """Cached evaluation of a run's final model (recomputed when the model is newer)."""
+    from stable_baselines3 import PPO
+
+    from policy_node.evaluation import evaluate
+
+    cache, model_path = out_dir / "eval.json", out_dir / "model.zip"
+    if cache.is_file() and not refresh and cache.stat().st_mtime >= model_path.stat().st_mtime:
+        return json.loads(cache.read_text())[0]
+    meta = json.loads((out_dir / "train.json").read_text())
+    summary = evaluate(PPO.load(model_path, device="cpu"), meta["task"], meta["action_space"],
+                       profile=meta["profile"], control_hz=meta["control_hz"], progress=False)
+    summary["steps"] = meta["steps"]
+    cache.write_text(json.dumps([summary], indent=1) + "\n")
+    return summary
+
+
+def _pm(values: list[float], fmt: str = ".0f") -> str:
+    arr = np.array([v for v in values if v is not None and np.isfinite(v)])
+    if arr.size == 0:
+        return "–"
+    return f"{np.mean(arr):{fmt}} ± {np.std(arr):{fmt}}"
+
+
+def learning_curves_png(curves: dict[str, list[tuple[np.ndarray, np.ndarray]]], budget: int, path: Path,
+                        title: str) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    bins = np.linspace(0, budget, 41)
+    centres = 0.5 * (bins[1:] + bins[:-1])
+    fig, ax = plt.subplots(figsize=(9, 5.5))
+    cmap = plt.get_cmap("tab20")
+    for i, (space, runs) in enumerate(curves.items()):
+        per_seed = []
+        for steps, returns in runs:
+            idx = np.digitize(steps, bins) - 1
+            per_seed.append([np.mean(returns[idx == b]) if np.any(idx == b) else np.nan for b in range(len(centres))])
+        arr = np.array(per_seed)
+        mean, std = np.nanmean(arr, axis=0), np.nanstd(arr, axis=0)
+        ax.plot(centres, mean, label=space, color=cmap(i), lw=1.5)
+        ax.fill_between(centres, mean - std, mean + std, color=cmap(i), alpha=0.15)
+    ax.set_xlabel("environment steps (60 Hz policy steps)")
+    ax.set_ylabel("episodic reward")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(ncol=2, fontsize=8, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def run_study(task: str, spaces: list[str], seeds: list[int], steps: int, stages: int, jobs: int,
+              train_missing: bool, ship_best: bool, out: Path, control_hz: int, profile: str,
+              runs: Path) -> dict:
+    from policy_node.cli import run_dir
+    from policy_node.policy_store import ship
+
+    pairs = [(space, seed) for space in spaces for seed in seeds]
+    if train_missing:
+        todo = [(sp, sd) for sp, sd in pairs if not (run_dir(task, sp, sd, runs) / "model.zip").is_file()]
+        with ThreadPoolExecutor(max_workers=max(1, min(jobs, 2))) as pool:
+            codes = list(pool.map(lambda p: _train_subprocess(task, p[0], p[1], steps, control_hz, profile,
+                                                              run_dir(task, p[0], p[1], runs)), todo))
+        for (sp, sd), code in zip(todo, codes):
+            if code != 0:
+                print(f"training {task}/{sp}/seed{sd} failed (exit {code}); see its train.log", file=sys.stderr)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    stage_steps = [int(steps * i / stages) for i in range(1, stages + 1)]
+    rows, curves, best = [], {}, {}
+    for space in spaces:
+        done = [sd for sd in seeds if (run_dir(task, space, sd, runs) / "model.zip").is_file()]
+        if not done:
+            continue
+        ers, evals = [], []
+        curves[space] = []
+        for sd in done:
+            d = run_dir(task, space, sd, runs)
+            ers.append(stage_rewards(d, steps, stages))
+            curves[space].append(read_episodes(d))
+            e = _evaluation(d)
+            evals.append(e)
+            key = (e["success_rate"], -e["acc_cm_mean"])
+            if space not in best or key > best[space][0]:
+                best[space] = (key, d, e)
+        ers_arr = np.array(ers)
+        rows.append({
+            "space": space, "seeds": len(done),
+            **{f"ER@{s}": _pm(list(ers_arr[:, i])) for i, s in enumerate(stage_steps)},
+            "SR [%]": _pm([e["success_rate"] for e in evals]),
+            "ACC [cm]": _pm([e["acc_cm_mean"] for e in evals], ".2f"),
+            "ECV [%]": _pm([e["ecv_pct_mean"] for e in evals]),
+            "NTE": _pm([e["nte_mean"] for e in evals], ".3f"),
+            "steps": "/".join(str(e.get("steps", "?")) for e in evals),
+            "_er": ers, "_eval": [{k: v for k, v in e.items() if k != "per_episode"} for e in evals],
+        })
+    columns = [c for c in (rows[0].keys() if rows else []) if not c.startswith("_")]
+    md = [f"## {task}: episodic reward during training and evaluation of the final policies", "",
+          f"{len(seeds)} seed(s) per space, ER at {', '.join(map(str, stage_steps))} steps (mean ± std over seeds); "
+          f"evaluation of the final models in `{profile}` at {control_hz} Hz control "
+          f"({'27-goal grid' if task == 'reach' else 'seeded push episodes'}).", "",
+          "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    md += ["| " + " | ".join(str(r[c]) for c in columns) + " |" for r in rows]
+    (out / f"{task}_study.md").write_text("\n".join(md) + "\n")
+    with open(out / f"{task}_study.csv", "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["space", "seed", *[f"ER@{s}" for s in stage_steps], "steps", "SR", "ACC_cm", "ECV_pct", "NTE"])
+        for r in rows:
+            for er, e in zip(r["_er"], r["_eval"]):
+                writer.writerow([r["space"], e.get("seed", ""), *[f"{v:.2f}" for v in er], e.get("steps", ""),
+                                 f"{e['success_rate']:.1f}", f"{e['acc_cm_mean']:.3f}", f"{e['ecv_pct_mean']:.2f}",
+                                 f"{e['nte_mean']:.5f}"])
+    if curves:
+        learning_curves_png(curves, steps, out / f"{task}_learning_curves.png",
+                            f"{task}: training episodic reward (mean ± std over seeds)")
+    if ship_best:
+        for space, (_, d, e) in best.items():
+            print(f"shipped {ship(d, e)}")
+    print((out / f"{task}_study.md").read_text())
+    return {"rows": rows, "best": {k: str(v[1]) for k, v in best.items()}}

@@ -1,0 +1,156 @@
+"""PPO training of one (task, action space, seed) with Stable-Baselines3.
+
+Network: a 4-layer feed-forward network (thesis section 6.4) for the policy
+and, separately, for the value function: three hidden layers of
+``HIDDEN_UNITS`` tanh units and the linear output layer. Small on purpose:
+on the shared 2-core machine every PPO epoch competes with the simulator.
+
+Hyperparameters (:data:`PPO_HYPERPARAMETERS`) are SB3 PPO arguments. The
+thesis lists none for PPO (its Table B.1 is the TD3 table of chapter 7, of
+which the 400-step episode is used for push). Rewards are normalised for the
+critic (``VecNormalize(norm_obs=False)``); observations are scaled by the
+observation spec itself, so nothing but the network travels with a policy.
+
+Outputs under ``out_dir``: ``model.zip`` (the final policy), ``checkpoints/``,
+``progress.csv`` and TensorBoard events (SB3 logger), ``episodes.csv`` (every
+training episode: timesteps, return, length, success, final distance),
+``train.json`` (what ran, with which settings, how long).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+HIDDEN_UNITS = 64
+N_ENVS = 4
+PPO_HYPERPARAMETERS = {
+    "learning_rate": 5e-4,
+    "n_steps": 256,  # per env: 1024 transitions per update with N_ENVS
+    "batch_size": 128,
+    "n_epochs": 10,
+    "gamma": 0.98,
+    "gae_lambda": 0.95,
+    "clip_range": 0.2,
+    "ent_coef": 0.0,
+    "vf_coef": 0.5,
+    "max_grad_norm": 0.5,
+}
+POLICY_KWARGS = {"net_arch": {"pi": [HIDDEN_UNITS] * 3, "vf": [HIDDEN_UNITS] * 3},
+                 "log_std_init": -1.0}
+
+
+@dataclass
+class TrainConfig:
+    task: str = "reach"
+    action_space: str = "JV"
+    seed: int = 0
+    total_steps: int = 100_000
+    control_hz: int = 120
+    profile: str = "nominal_rotor"
+    n_envs: int = N_ENVS
+    checkpoint_every: int = 50_000
+    threads: int = 1
+    box_orientation: bool = False
+    env_kwargs: dict = field(default_factory=dict)
+
+    def env_settings(self) -> dict:
+        return dict(task=self.task, action_space=self.action_space, control_hz=self.control_hz,
+                    profile=self.profile, box_orientation=self.box_orientation, **self.env_kwargs)
+
+
+def _callbacks(out_dir: Path, config: TrainConfig):
+    from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+    from tqdm import tqdm
+
+    class EpisodeLog(BaseCallback):
+        """One CSV row per finished training episode, and a tqdm bar over the step budget."""
+
+        def _on_training_start(self) -> None:
+            self._file = open(out_dir / "episodes.csv", "w", newline="")
+            self._csv = csv.writer(self._file)
+            self._csv.writerow(["timesteps", "return", "length", "success", "final_distance", "ecv", "nte"])
+            self._bar = tqdm(total=config.total_steps, unit="step", dynamic_ncols=True,
+                             desc=f"{config.task}/{config.action_space}/s{config.seed}", file=sys.stderr,
+                             mininterval=5.0)
+            self._recent: list[float] = []
+
+        def _on_step(self) -> bool:
+            self._bar.update(self.training_env.num_envs)
+            for info in self.locals["infos"]:
+                if "episode" in info:
+                    ep = info["episode"]
+                    self._csv.writerow([self.num_timesteps, f"{ep['r']:.4f}", ep["l"],
+                                        int(bool(info.get("is_success", False))),
+                                        f"{info.get('distance', float('nan')):.5f}",
+                                        f"{info.get('ecv', float('nan')):.4f}", f"{info.get('nte', float('nan')):.5f}"])
+                    self._recent = (self._recent + [float(ep["r"])])[-20:]
+                    self._bar.set_postfix(ret=f"{np.mean(self._recent):.1f}")
+                    self._file.flush()
+            return True
+
+        def _on_training_end(self) -> None:
+            self._file.close()
+            self._bar.close()
+
+    checkpoints = CheckpointCallback(save_freq=max(config.checkpoint_every // config.n_envs, 1),
+                                     save_path=str(out_dir / "checkpoints"), name_prefix="ppo")
+    return [EpisodeLog(), checkpoints]
+
+
+def make_vec_env(config: TrainConfig, seed: int):
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
+
+    from policy_node.envs import PandaEnv
+
+    settings = config.env_settings()
+    env_fns = [lambda i=i: PandaEnv(seed=seed * 1000 + i, **settings) for i in range(config.n_envs)]
+    return VecMonitor(DummyVecEnv(env_fns), info_keywords=("is_success", "distance", "ecv", "nte"))
+
+
+def train(config: TrainConfig, out_dir: Path, command: str = "") -> Path:
+    """Train one policy; returns the path of ``model.zip``."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    torch.set_num_threads(config.threads)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    env = VecNormalize(make_vec_env(config, config.seed), norm_obs=False, norm_reward=True,
+                       gamma=PPO_HYPERPARAMETERS["gamma"])
+    model = PPO("MlpPolicy", env, seed=config.seed, verbose=0, device="cpu",
+                policy_kwargs=POLICY_KWARGS, **PPO_HYPERPARAMETERS)
+    model.set_logger(configure(str(out_dir), ["csv", "tensorboard"]))
+    start = time.time()
+    model.learn(total_timesteps=config.total_steps, callback=_callbacks(out_dir, config))
+    wall = time.time() - start
+    path = out_dir / "model.zip"
+    model.save(path)
+    spec = env.get_attr("obs_spec")[0]
+    record = {
+        "task": config.task, "action_space": config.action_space, "seed": config.seed,
+        "steps": int(model.num_timesteps), "control_hz": config.control_hz, "profile": config.profile,
+        "observation_spec": spec.describe(), "ppo": PPO_HYPERPARAMETERS, "policy_kwargs": POLICY_KWARGS,
+        "n_envs": config.n_envs, "wall_time_s": round(wall, 1),
+        "steps_per_s": round(model.num_timesteps / wall, 1), "command": command,
+    }
+    (out_dir / "train.json").write_text(json.dumps(record, indent=2) + "\n")
+    env.close()
+    return path
+
+
+def read_episodes(out_dir: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(timesteps, return) of every training episode of a run."""
+    steps, returns = [], []
+    with open(Path(out_dir) / "episodes.csv") as f:
+        for row in csv.DictReader(f):
+            steps.append(int(row["timesteps"]))
+            returns.append(float(row["return"]))
+    return np.array(steps), np.array(returns)
