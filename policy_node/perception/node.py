@@ -1,0 +1,147 @@
+"""vae_encoder: a thin rclpy shell over ``encoder.LatentEncoder``.
+
+Subscribes to the camera image, publishes the latent mean and log-variance on
+LATENT_STATE with the image's header, one latent per image. A wrong size or
+encoding is converted when possible (``image_conversion``); anything else is
+rejected with a logged reason, and the node keeps running.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+USAGE = """usage: vae_encoder [--help] [--ros-args --params-file policy_node/perception/config/vae_encoder.yaml]
+
+Encode every image on /camera/image_raw (sensor_msgs/Image) with the beta-VAE
+encoder and publish msg_defs/LatentState (mean, log_var, the image's header)
+on /perception/latent.
+
+ROS parameters:
+  weights_path      (string, "")   checkpoint from vae_train; "" = the shipped weights
+  num_threads       (int, 1)       torch CPU threads
+  allow_conversion  (bool, true)   convert other sizes/encodings, else reject them
+"""
+
+
+class ConfigError(ValueError):
+    pass
+
+
+def validate_parameters(weights_path: str, num_threads: int, allow_conversion: bool) -> Path:
+    """The weights file to load; raises ConfigError with a clear message otherwise."""
+    from policy_node.perception.encoder import DEFAULT_WEIGHTS
+
+    if not isinstance(num_threads, int) or isinstance(num_threads, bool) or num_threads < 1:
+        raise ConfigError(f"num_threads must be an integer >= 1, got {num_threads!r}")
+    if not isinstance(allow_conversion, bool):
+        raise ConfigError(f"allow_conversion must be a bool, got {allow_conversion!r}")
+    path = Path(weights_path) if weights_path else DEFAULT_WEIGHTS
+    if not path.is_file():
+        raise ConfigError(f"weights_path {str(path)!r} is not a file (train one with vae_train)")
+    return path
+
+
+def _make_node():
+    import torch
+    from rclpy.node import Node
+    from sensor_msgs.msg import Image
+
+    from msg_defs.msg import LatentState
+    from policy_node.perception.encoder import LatentEncoder
+    from policy_node.perception.image_conversion import ImageRejected, to_model_input
+    from sim_bridge.topics import CAMERA_IMAGE, LATENT_STATE, qos_for
+
+    class VAEEncoderNode(Node):
+        def __init__(self) -> None:
+            super().__init__("vae_encoder")
+            weights = self.declare_parameter("weights_path", "").value
+            threads = self.declare_parameter("num_threads", 1).value
+            self.allow_conversion = self.declare_parameter("allow_conversion", True).value
+            path = validate_parameters(weights, threads, self.allow_conversion)
+            torch.set_num_threads(threads)
+            self.encoder = LatentEncoder(path)
+            self.published = 0
+            self.rejected = 0
+            self._converted_kinds: set[tuple] = set()
+            self.pub = self.create_publisher(LatentState, LATENT_STATE.name, qos_for(LATENT_STATE))
+            self.create_subscription(Image, CAMERA_IMAGE.name, self.on_image, qos_for(CAMERA_IMAGE))
+            self.get_logger().info(
+                f"encoding {CAMERA_IMAGE.name} -> {LATENT_STATE.name} with {path.name} "
+                f"(latent {self.encoder.latent_dim}, {threads} thread(s))")
+
+        def _reject(self, msg: Image, reason: str) -> None:
+            self.rejected += 1
+            self.get_logger().error(
+                f"rejected image {msg.width}x{msg.height} {msg.encoding!r} "
+                f"(stamp {msg.header.stamp.sec}.{msg.header.stamp.nanosec:09d}): {reason} "
+                f"[{self.rejected} rejected so far]")
+
+        def on_image(self, msg: Image) -> None:
+            size = self.encoder.image_size
+            if not self.allow_conversion and (msg.width, msg.height, msg.encoding) != (size, size, "rgb8"):
+                self._reject(msg, f"expected {size}x{size} rgb8 and allow_conversion is false")
+                return
+            try:
+                image, converted = to_model_input(msg.width, msg.height, msg.encoding, msg.step,
+                                                  bytes(msg.data), bool(msg.is_bigendian), size)
+            except ImageRejected as e:
+                self._reject(msg, str(e))
+                return
+            if converted and (kind := (msg.width, msg.height, msg.encoding)) not in self._converted_kinds:
+                self._converted_kinds.add(kind)
+                self.get_logger().warning(f"converting {msg.width}x{msg.height} {msg.encoding} images "
+                                          f"to {size}x{size} rgb8")
+            mean, log_var = self.encoder.encode(image)
+            out = LatentState()
+            out.header = msg.header
+            out.mean = mean.tolist()
+            out.log_var = log_var.tolist()
+            self.pub.publish(out)
+            self.published += 1
+
+    return VAEEncoderNode
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = list(sys.argv[1:] if argv is None else argv)
+    own = args[:args.index("--ros-args")] if "--ros-args" in args else args
+    if "-h" in own or "--help" in own:
+        print(USAGE)
+        return 0
+    if own:
+        print(f"vae_encoder: unknown arguments {own}\n{USAGE}", file=sys.stderr)
+        return 2
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.experimental import EventsExecutor
+
+    rclpy.init(args=["vae_encoder", *args])
+    node = None
+    try:
+        try:
+            node = _make_node()()
+        except (ConfigError, FileNotFoundError) as e:
+            rclpy.logging.get_logger("vae_encoder").fatal(f"configuration error: {e}")
+            return 2
+        executor = EventsExecutor()
+        executor.add_node(node)
+        # EventsExecutor.spin() of this rclpy never delivered subscription callbacks
+        # here (measured); spin_once in a loop does, with the same low latency.
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            # The context may already be shut down (SIGINT): /rosout is gone, stdout is not.
+            print(f"[vae_encoder] published {node.published} latents, rejected {node.rejected} images",
+                  flush=True)
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
