@@ -1,0 +1,105 @@
+"""bag_metrics: OTE, ECV, NTE, ACC and success of recorded episodes, as JSON and markdown."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+USAGE = """usage: bag_metrics BAG [BAG ...] --action-space NAME [--replay-profile nominal]
+                   [--policy-dt 0.016667] [--controller-params FILE] [--task reach|push]
+                   [--seed N] [--success-distance M] [--json OUT.json] [--markdown OUT.md]
+
+Replays the policy actions of every episode in the bags open-loop through the
+controller library and the sim-bridge core on the replay profile (default
+nominal) from the recorded initial state, and reports the offline trajectory
+error (thesis Eq. 6.7) in configuration space (rad) and task space (cm), plus
+ECV (Eq. 6.5) and NTE (Eq. 6.6) as the controller published them, ACC (final
+distance to the goal, cm) and success. Prints markdown; --json/--markdown
+also write files. Exit status 2 with the reason when a bag lacks what is needed.
+"""
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="bag_metrics", usage=USAGE, add_help=False)
+    p.add_argument("bags", nargs="*")
+    p.add_argument("-h", "--help", action="store_true")
+    p.add_argument("--action-space", required=False)
+    p.add_argument("--replay-profile", default="nominal")
+    p.add_argument("--policy-dt", type=float, default=None)
+    p.add_argument("--controller-params", type=Path, default=None)
+    p.add_argument("--task", default=None)
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--success-distance", type=float, default=None)
+    p.add_argument("--json", type=Path, default=None)
+    p.add_argument("--markdown", type=Path, default=None)
+    return p
+
+
+def controller_parameters(path: Path) -> tuple[dict, float | None]:
+    """ControllerConfig fields (and policy_dt) from a ROS params YAML (first node's ros__parameters)."""
+    import yaml
+
+    from controller_node.config import CONFIG_FIELDS
+    data = yaml.safe_load(path.read_text()) or {}
+    params = {}
+    for section in data.values():
+        if isinstance(section, dict) and "ros__parameters" in section:
+            params = section["ros__parameters"] or {}
+            break
+    else:
+        raise ValueError(f"{path}: no <node>: ros__parameters: section")
+    overrides = {k: (np.asarray(v, dtype=float) if isinstance(v, list) else v)
+                 for k, v in params.items() if k in CONFIG_FIELDS and k != "safety"}
+    dt = params.get("policy_dt")
+    return overrides, (float(dt) if dt is not None else None)
+
+
+def main(args: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if args is None else args
+    opts, unknown = _parser().parse_known_args(argv)
+    if opts.help:
+        print(USAGE)
+        return 0
+    if unknown or not opts.bags or not opts.action_space:
+        print(USAGE, file=sys.stderr)
+        print(f"bag_metrics: {'unknown arguments ' + ' '.join(unknown) if unknown else 'give BAG(s) and --action-space'}",
+              file=sys.stderr)
+        return 2
+    from bags.metrics import evaluate_bags
+    from bags.reader import BagError
+    from controller_node.action_spaces import ACTION_SPACES
+    from controller_node.config import ControllerConfig
+    from sim_bridge.profiles import PROFILES
+
+    if opts.action_space not in ACTION_SPACES:
+        print(f"bag_metrics: unknown action space {opts.action_space!r}; one of {', '.join(ACTION_SPACES)}",
+              file=sys.stderr)
+        return 2
+    if opts.replay_profile not in PROFILES:
+        print(f"bag_metrics: unknown profile {opts.replay_profile!r}; one of {', '.join(PROFILES)}",
+              file=sys.stderr)
+        return 2
+    try:
+        overrides, params_dt = (controller_parameters(opts.controller_params)
+                                if opts.controller_params else ({}, None))
+        config = ControllerConfig(**overrides)
+        policy_dt = opts.policy_dt or params_dt or 1 / 60
+        if not policy_dt > 0:
+            raise ValueError(f"policy_dt must be > 0 s, got {policy_dt}")
+        report = evaluate_bags(opts.bags, opts.action_space, opts.replay_profile, policy_dt, config,
+                               opts.task, opts.seed, opts.success_distance)
+    except (BagError, ValueError, OSError) as exc:
+        print(f"bag_metrics: {exc}", file=sys.stderr)
+        return 2
+    text = report.markdown()
+    print(text, end="")
+    if opts.markdown:
+        opts.markdown.parent.mkdir(parents=True, exist_ok=True)
+        opts.markdown.write_text(text)
+    if opts.json:
+        opts.json.parent.mkdir(parents=True, exist_ok=True)
+        opts.json.write_text(json.dumps(report.as_dict(), indent=2) + "\n")
+    return 0

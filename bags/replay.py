@@ -1,0 +1,178 @@
+"""bag_replay: publish a bag's topics back onto the graph at recorded timing, or faster.
+
+The serialized messages are published as they were recorded (rclpy
+``publish(bytes)``), paced by their receive times divided by ``rate``. With
+``clock: true`` the replay also publishes /clock from those receive times
+(rosgraph_msgs/Clock, every ``1 / clock_rate`` of bag time), so nodes started
+with use_sim_time run on the bag's time; a recorded /clock is then not
+replayed (there would be two clocks).
+"""
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Iterator
+
+USAGE = """usage: bag_replay [--help] --ros-args -p bag:=DIR [-p rate:=2.0] [-p clock:=true]
+                  [--params-file bags/config/bag_replay.yaml]
+
+Publishes the topics of a rosbag2 bag (mcap or sqlite3; a killed recording is
+repaired first) at their recorded timing divided by rate, optionally with
+/clock from the bag for simulation time, then exits.
+
+ROS parameters:
+  bag (directory, required), rate (> 0; 1 = recorded timing), topics (list;
+  ["*"] = all), clock (publish /clock), clock_rate (Hz of bag time),
+  wait_for_subscribers (s to wait for a subscriber on every topic first)
+"""
+
+
+@dataclass
+class ReplayConfig:
+    bag: str = ""
+    rate: float = 1.0
+    topics: tuple[str, ...] = ("*",)
+    clock: bool = False
+    clock_rate: float = 100.0
+    wait_for_subscribers: float = 0.0
+
+    def validate(self) -> "ReplayConfig":
+        errors = []
+        if not self.bag:
+            errors.append("bag (the bag directory) is required: -p bag:=DIR")
+        elif not Path(self.bag).is_dir():
+            errors.append(f"bag {self.bag} is not a directory")
+        if not self.rate > 0:
+            errors.append(f"rate must be > 0, got {self.rate}")
+        if not self.clock_rate > 0:
+            errors.append(f"clock_rate must be > 0 Hz, got {self.clock_rate}")
+        if not self.wait_for_subscribers >= 0:
+            errors.append(f"wait_for_subscribers must be >= 0 s, got {self.wait_for_subscribers}")
+        if not self.topics:
+            errors.append('topics must name at least one topic (or "*")')
+        if errors:
+            raise ValueError("; ".join(errors))
+        return self
+
+
+@dataclass(frozen=True)
+class Scheduled:
+    """One message of the replay: when (s after start, already divided by rate) and what."""
+    at: float
+    bag_ns: int
+    topic: str
+    data: bytes
+
+
+def schedule(messages, rate: float) -> Iterator[Scheduled]:
+    """(topic, bag ns, bytes) in receive order -> publication times relative to the first message.
+
+    Lazy: a bag of camera images is streamed, never held in memory."""
+    t0 = None
+    for topic, ns, data in messages:
+        t0 = ns if t0 is None else t0
+        yield Scheduled((ns - t0) * 1e-9 / rate, ns, topic, bytes(data))
+
+
+def main(args: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if args is None else args
+    if "--help" in argv or "-h" in argv:
+        print(USAGE)
+        return 0
+    import rclpy
+    from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+    from rclpy.node import Node
+    from rclpy.signals import SignalHandlerOptions
+    from rosbags.rosbag2 import Reader
+
+    from bags.reader import BagError, BagReader
+    from bags.ros_types import message_class, publisher_qos
+    from sim_bridge import topics as graph_topics
+
+    rclpy.init(args=[sys.argv[0], *argv], signal_handler_options=SignalHandlerOptions.NO)
+    node = Node("bag_replay")
+    stop = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, frame: stop.append(signum))
+    try:
+        defaults = ReplayConfig()
+        values = {}
+        for f in fields(ReplayConfig):
+            default = getattr(defaults, f.name)
+            if f.name == "topics":
+                values[f.name] = tuple(node.declare_parameter(
+                    f.name, list(default), ParameterDescriptor(type=ParameterType.PARAMETER_STRING_ARRAY)).value)
+            else:
+                values[f.name] = node.declare_parameter(f.name, default).value
+        cfg = ReplayConfig(**values).validate()
+        BagReader(cfg.bag).close()  # repairs a killed recording, raises a clear BagError otherwise
+    except (ValueError, BagError) as exc:
+        print(f"bag_replay: {exc}", file=sys.stderr)
+        node.destroy_node()
+        rclpy.try_shutdown()
+        return 2
+
+    log = node.get_logger()
+    reader = Reader(cfg.bag)
+    reader.open()
+    try:
+        wanted = [c for c in reader.connections
+                  if ("*" in cfg.topics or c.topic in cfg.topics)
+                  and not (cfg.clock and c.topic == graph_topics.CLOCK_TOPIC.name)]
+        missing = [t for t in cfg.topics if t != "*" and t not in {c.topic for c in reader.connections}]
+        if missing:
+            log.warning(f"not in the bag, not replayed: {', '.join(missing)}")
+        publishers = {}
+        for c in wanted:
+            if c.topic in publishers:
+                continue
+            try:
+                cls = message_class(c.msgtype)
+            except (ImportError, AttributeError) as exc:
+                log.warning(f"{c.topic}: cannot load {c.msgtype} ({exc}); not replayed")
+                continue
+            publishers[c.topic] = node.create_publisher(
+                cls, c.topic, publisher_qos(c.topic, list(getattr(c.ext, "offered_qos_profiles", []))))
+        clock_pub = None
+        if cfg.clock:
+            from rosgraph_msgs.msg import Clock
+            clock_pub = node.create_publisher(Clock, graph_topics.CLOCK_TOPIC.name,
+                                              graph_topics.qos_for(graph_topics.CLOCK_TOPIC))
+            clock_msg = Clock()
+        if cfg.wait_for_subscribers > 0:
+            deadline = time.monotonic() + cfg.wait_for_subscribers
+            while time.monotonic() < deadline and not stop and not all(
+                    p.get_subscription_count() > 0 for p in publishers.values()):
+                time.sleep(0.01)
+        conns = [c for c in wanted if c.topic in publishers]
+        plan = schedule(((c.topic, ns, data) for c, ns, data in reader.messages(connections=conns)), cfg.rate)
+        total = sum(c.msgcount for c in conns)
+        log.info(f"replaying {total} messages of {len(publishers)} topics from {cfg.bag} "
+                 f"at {cfg.rate:g}x{' with /clock' if clock_pub else ''}")
+        start = time.monotonic()
+        next_clock_ns = None
+        clock_step_ns = int(1e9 / cfg.clock_rate)
+        sent = 0
+        for item in plan:
+            if stop:
+                break
+            delay = start + item.at - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            if clock_pub is not None and (next_clock_ns is None or item.bag_ns >= next_clock_ns):
+                clock_msg.clock.sec, clock_msg.clock.nanosec = divmod(item.bag_ns, 10**9)
+                clock_pub.publish(clock_msg)
+                next_clock_ns = item.bag_ns + clock_step_ns
+            publishers[item.topic].publish(item.data)
+            sent += 1
+        print(f"bag_replay: published {sent} of {total} messages", flush=True)
+        # Let reliable subscribers take the last messages before the publishers go.
+        time.sleep(0.5)
+    finally:
+        reader.close()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
