@@ -1,1 +1,1 @@
-"""rosbag2 tooling of the graph: the shared typestore (and, later, recording, replay, metrics)."""
+"""rosbag2 tooling of the graph: the shared typestore, recording, replay, the reader and the offline metrics."""
