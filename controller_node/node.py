@@ -1,0 +1,243 @@
+"""``controller``: the 1 kHz action-space controller node (a thin rclpy shell over controller_node.loop).
+
+In: /joint_states (sensor QoS), /policy/action. Out: /panda/torque_command
+(gravity-free, the robot side adds g(q)), /controller/state.
+Modes: ``realtime`` ticks on a wall timer at ``control_rate``; ``lockstep``
+ticks once per arriving joint state (the sim bridge steps once per torque
+command), with a watchdog timer that reports a missing joint state.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from controller_node.config import ControllerConfig, DEFAULT_DAMPING, DEFAULT_STIFFNESS, DEFAULT_WORKSPACE_HIGH, \
+    DEFAULT_WORKSPACE_LOW
+from controller_node.loop import ControlLoop, LoopSettings, TickResult
+from sim_bridge import panda_limits, topics
+
+USAGE = """usage: controller [--help] [--ros-args --params-file controller.yaml -p name:=value ...]
+
+The 1 kHz action-space controller of thesis chapter 6: turns each policy action
+(/policy/action, msg_defs/PolicyAction) into gravity-free joint torques
+(/panda/torque_command) from /joint_states, and publishes /controller/state.
+
+ROS parameters (defaults in controller_node/config/controller.yaml):
+  action_space        one of JT JP JV CP CV OI_JP MI_JP OI_JV MI_JV OI_CP MI_CP OI_CV MI_CV
+  mode                realtime (1 kHz wall timer) | lockstep (one tick per joint state)
+  control_rate        Hz (1000)          policy_rate      Hz (60): the delta spaces' dt
+  stiffness, damping  7 joint impedance gains (libfranka example defaults)
+  c                   delta-space constant: [] = default, one value, or one per action dim
+  velocity_scale      JV/CV joint velocity bound as a fraction of QD_MAX (1.0)
+  workspace_low/high  CP target box (m)  max_linear_speed (m/s)  max_linear_acceleration (m/s^2)
+  cartesian_gain, orientation_gain, nullspace_gain, ik_damping   Cartesian IK gains
+  safety_layer        true: low-pass + rate limiter + torque-rate limit (deployment)
+  rate_limiter        ruckig | libfranka     lowpass_cutoff   Hz (5.0)
+  action_timeout      s (0.1): hold position without a fresh action
+  joint_state_timeout s (0.02): publish no torque without a fresh joint state
+  state_publish_divider  publish /controller/state every N ticks (1)
+"""
+
+PARAMETERS: dict[str, object] = {
+    "action_space": "JV",
+    "mode": "realtime",
+    "control_rate": 1000.0,
+    "policy_rate": 60.0,
+    "stiffness": list(DEFAULT_STIFFNESS),
+    "damping": list(DEFAULT_DAMPING),
+    "c": [0.0],  # [0.0] or [] = per-space default (ROS cannot type an empty list)
+    "velocity_scale": 1.0,
+    "workspace_low": list(DEFAULT_WORKSPACE_LOW),
+    "workspace_high": list(DEFAULT_WORKSPACE_HIGH),
+    "max_linear_speed": 0.5,
+    "max_linear_acceleration": 5.0,
+    "cartesian_gain": 4.0,
+    "orientation_gain": 4.0,
+    "nullspace_gain": 2.0,
+    "ik_damping": 0.01,
+    "safety_layer": False,
+    "rate_limiter": "ruckig",
+    "lowpass_cutoff": 5.0,
+    "torque_rate_limit": True,
+    "action_timeout": 0.1,
+    "joint_state_timeout": 0.02,
+    "state_publish_divider": 1,
+}
+
+
+def settings_from_parameters(values: dict) -> tuple[LoopSettings, int]:
+    """Validated loop settings from ROS parameter values (raises ValueError with the reason)."""
+    c = [float(x) for x in values["c"]]
+    config = ControllerConfig(
+        stiffness=values["stiffness"], damping=values["damping"],
+        c=None if c in ([], [0.0]) else c,
+        velocity_scale=float(values["velocity_scale"]),
+        workspace_low=values["workspace_low"], workspace_high=values["workspace_high"],
+        max_linear_speed=float(values["max_linear_speed"]),
+        max_linear_acceleration=float(values["max_linear_acceleration"]),
+        cartesian_gain=float(values["cartesian_gain"]), orientation_gain=float(values["orientation_gain"]),
+        nullspace_gain=float(values["nullspace_gain"]), ik_damping=float(values["ik_damping"]),
+        safety=bool(values["safety_layer"]), rate_limiter=str(values["rate_limiter"]),
+        lowpass_cutoff=float(values["lowpass_cutoff"]), torque_rate_limit=bool(values["torque_rate_limit"]))
+    settings = LoopSettings(
+        action_space=str(values["action_space"]), policy_rate=float(values["policy_rate"]),
+        control_rate=float(values["control_rate"]), mode=str(values["mode"]),
+        action_timeout=float(values["action_timeout"]),
+        joint_state_timeout=float(values["joint_state_timeout"]), config=config)
+    # Fails now, not at the first tick: the space's c must fit its dimension.
+    ControlLoop(settings)
+    divider = int(values["state_publish_divider"])
+    if divider < 1:
+        raise ValueError(f"state_publish_divider must be >= 1, got {divider}")
+    return settings, divider
+
+
+def _make_node(rclpy_node_cls):
+    from msg_defs.msg import ControllerState, JointTorqueCommand, PolicyAction
+    from sensor_msgs.msg import JointState
+
+    class ControllerNode(rclpy_node_cls):
+        def __init__(self) -> None:
+            super().__init__("controller")
+            from rcl_interfaces.msg import ParameterDescriptor
+            # Dynamic typing lets "1000" stand for 1000.0; settings_from_parameters checks the values.
+            for name, default in PARAMETERS.items():
+                self.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=True))
+            values = {name: self.get_parameter(name).value for name in PARAMETERS}
+            self.settings, self.divider = settings_from_parameters(values)
+            self.loop = ControlLoop(self.settings)
+            self.lockstep = self.settings.mode == "lockstep"
+            self.torque_pub = self.create_publisher(
+                JointTorqueCommand, topics.TORQUE_COMMAND.name, topics.qos_for(topics.TORQUE_COMMAND))
+            self.state_pub = self.create_publisher(
+                ControllerState, topics.CONTROLLER_STATE.name, topics.qos_for(topics.CONTROLLER_STATE))
+            self.create_subscription(JointState, topics.JOINT_STATES.name, self._on_joint_state,
+                                     topics.qos_for(topics.JOINT_STATES))
+            self.create_subscription(PolicyAction, topics.POLICY_ACTION.name, self._on_action,
+                                     topics.qos_for(topics.POLICY_ACTION))
+            self._torque_msg = JointTorqueCommand()
+            self._state_msg = ControllerState()
+            self._state_msg.action_space = self.settings.action_space
+            self._state_msg.safety_layer_enabled = self.settings.config.safety
+            self._seq = 0
+            self._last_tick = None
+            self._last_period = 0.0
+            self._last_compute = 0.0
+            self._was_stale = True
+            if self.lockstep:
+                self.create_timer(self.settings.joint_state_timeout / 2, self._watchdog)
+            else:
+                self.create_timer(self.settings.control_dt, self._tick)
+            self.get_logger().info(
+                f"controller: {self.settings.action_space} ({self.loop.controller.dim}-D), "
+                f"{self.settings.mode} at {self.settings.control_rate:g} Hz, "
+                f"safety layer {'on' if self.settings.config.safety else 'off'}")
+
+        # --- callbacks -----------------------------------------------------------
+        def _action_clock(self) -> float:
+            return self.loop.control_time if self.lockstep else time.monotonic()
+
+        def _on_joint_state(self, msg) -> None:
+            error = self.loop.joint_state(msg.name, msg.position, msg.velocity, time.monotonic())
+            if error:
+                self.get_logger().error(error, throttle_duration_sec=1.0)
+            elif self.lockstep:
+                self._tick()
+
+        def _on_action(self, msg) -> None:
+            error = self.loop.action(msg.action_space, msg.data, self._action_clock())
+            if error:
+                self.get_logger().error(f"{error} (seq {msg.seq})")
+
+        def _watchdog(self) -> None:
+            if self.loop.joint_state_stale(time.monotonic()):
+                self._tick()
+
+        def _tick(self) -> None:
+            start = time.monotonic()
+            if self._last_tick is not None:
+                self._last_period = start - self._last_tick
+            self._last_tick = start
+            result = self.loop.tick(start, self._action_clock())
+            if result.joint_state_stale != self._was_stale:
+                if result.joint_state_stale:
+                    self.get_logger().warn(
+                        f"no joint state for {self.settings.joint_state_timeout * 1e3:.0f} ms: "
+                        "publishing no torque (the robot brakes)")
+                else:
+                    self.get_logger().info("joint states back: holding the measured position")
+                self._was_stale = result.joint_state_stale
+            stamp = self.get_clock().now().to_msg()
+            if result.effort is not None:
+                self._seq += 1
+                msg = self._torque_msg
+                msg.header.stamp = stamp
+                msg.seq = self._seq
+                msg.effort = result.effort.tolist()
+                self.torque_pub.publish(msg)
+            if result.joint_state_stale or self.loop.ticks % self.divider == 0:
+                self._publish_state(result, stamp)
+            self._last_compute = time.monotonic() - start
+
+        def _publish_state(self, result: TickResult, stamp) -> None:
+            msg = self._state_msg
+            msg.header.stamp = stamp
+            msg.q_desired = result.q_desired.tolist()
+            msg.qd_desired = result.qd_desired.tolist()
+            msg.tracking_error = result.tracking_error.tolist()
+            msg.effort = (result.effort if result.effort is not None else np.zeros(panda_limits.N_JOINTS)).tolist()
+            m = result.metrics
+            msg.ecv, msg.velocity_violation = m.ecv, m.velocity_violation
+            msg.acceleration_violation, msg.jerk_violation = m.acceleration_violation, m.jerk_violation
+            msg.nte = float(m.nte)
+            msg.holding = result.holding
+            msg.joint_state_stale = result.joint_state_stale
+            msg.rejected_actions = result.rejected_actions
+            msg.loop_period = self._last_period
+            # The previous tick's full compute time (this tick's ends after publishing).
+            msg.compute_time = self._last_compute
+            self.state_pub.publish(msg)
+
+    return ControllerNode
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv if argv is None else argv)
+    user_args = argv[1:argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
+    if "-h" in user_args or "--help" in user_args:
+        print(USAGE)
+        return 0
+    if user_args:
+        print(f"controller: unexpected arguments {user_args}\n{USAGE}", file=sys.stderr)
+        return 2
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+    from rclpy.node import Node
+
+    rclpy.init(args=argv)
+    try:
+        node = _make_node(Node)()
+    except Exception as error:  # ValueError from the checks, rclpy's parameter exceptions
+        print(f"controller: invalid parameters: {error}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    executor = EventsExecutor()
+    executor.add_node(node)
+    try:
+        # EventsExecutor.spin() of this rclpy (7.1.5) runs timers once at most; spin_once works.
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, Exception) as error:  # ExternalShutdownException on SIGINT
+        if not isinstance(error, KeyboardInterrupt) and type(error).__name__ != "ExternalShutdownException":
+            raise
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

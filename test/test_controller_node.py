@@ -1,0 +1,200 @@
+"""The `controller` node over real DDS against a separate PandaSim joint-state process.
+
+Covers: driving the arm, rejection of bad actions (wrong space, NaN, wrong
+dimension) with the last good target held, the 100 ms action watchdog
+(hold), the 20 ms joint-state watchdog (no torque), parameter validation,
+and lockstep mode; the node is still running after each.
+"""
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+from ros_processes import ROOT, executable, process, wait_until
+from sim_bridge import panda_limits, topics
+
+PARAMS = ROOT / "controller_node" / "config" / "controller.yaml"
+JV_SPEED = 0.2 * panda_limits.QD_MAX[0]
+
+
+class Probe:
+    """The test's own node: records what the controller publishes, sends actions and pauses."""
+
+    def __init__(self) -> None:
+        from msg_defs.msg import ControllerState, JointTorqueCommand, PolicyAction
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Bool
+
+        self.PolicyAction, self.Bool = PolicyAction, Bool
+        self.node = Node("controller_test_probe")
+        self.states: list[tuple[float, object]] = []
+        self.torques: list[float] = []
+        self.joint_states: list[tuple[float, np.ndarray]] = []
+        n = self.node
+        n.create_subscription(ControllerState, topics.CONTROLLER_STATE.name,
+                              lambda m: self.states.append((time.monotonic(), m)),
+                              topics.qos_for(topics.CONTROLLER_STATE))
+        n.create_subscription(JointTorqueCommand, topics.TORQUE_COMMAND.name,
+                              lambda m: self.torques.append(time.monotonic()),
+                              topics.qos_for(topics.TORQUE_COMMAND))
+        n.create_subscription(JointState, topics.JOINT_STATES.name,
+                              lambda m: self.joint_states.append((time.monotonic(), np.array(m.velocity))),
+                              topics.qos_for(topics.JOINT_STATES))
+        self.action_pub = n.create_publisher(PolicyAction, topics.POLICY_ACTION.name,
+                                             topics.qos_for(topics.POLICY_ACTION))
+        self.pause_pub = n.create_publisher(Bool, "/joint_state_source/pause", 10)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(n)
+        self._thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self._thread.start()
+        self.seq = 0
+
+    def send(self, space: str, data) -> None:
+        msg = self.PolicyAction()
+        msg.action_space = space
+        msg.data = [float(x) for x in data]
+        self.seq += 1
+        msg.seq = self.seq
+        self.action_pub.publish(msg)
+
+    def stream(self, space: str, data, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.send(space, data)
+            time.sleep(1 / 60)
+
+    def pause(self, flag: bool) -> None:
+        msg = self.Bool()
+        msg.data = flag
+        self.pause_pub.publish(msg)
+
+    def last_state(self):
+        return self.states[-1][1] if self.states else None
+
+    def states_since(self, t: float) -> list:
+        return [m for (ts, m) in list(self.states) if ts >= t]
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def probe():
+    rclpy.init()
+    p = Probe()
+    try:
+        yield p
+    finally:
+        p.close()
+        rclpy.shutdown()
+
+
+def source_args(mode: str) -> list[str]:
+    return [sys.executable, "-m", "controller_node.joint_state_source", "--mode", mode, "--profile", "rotor"]
+
+
+def controller_args(*params: str) -> list[str]:
+    args = [executable("controller"), "--ros-args", "--params-file", PARAMS]
+    for p in params:
+        args += ["-p", p]
+    return args
+
+
+def jv_action() -> list[float]:
+    return [0.2, 0, 0, 0, 0, 0, 0]
+
+
+def test_realtime_node_drives_rejects_bad_actions_and_keeps_its_watchdogs(probe, tmp_path):
+    log = tmp_path / "controller.log"
+    with process(source_args("realtime"), tmp_path / "source.log") as source, \
+            process(controller_args("action_space:=JV"), log) as ctrl:
+        assert wait_until(lambda: probe.last_state() is not None and probe.torques, 60), log.read_text()
+        # Before the first action: holding the start position.
+        assert wait_until(lambda: probe.last_state().holding and not probe.last_state().joint_state_stale, 10)
+
+        probe.stream("JV", jv_action(), 1.0)
+        state = probe.last_state()
+        assert not state.holding and state.qd_desired[0] == pytest.approx(JV_SPEED)
+        # Realtime on a loaded machine: the source's and the controller's 1 kHz ticks
+        # need not keep pace (q_d advances per controller tick), so only "driven forward".
+        assert probe.joint_states[-1][1][0] > 0.4 * JV_SPEED
+        assert state.action_space == "JV" and not state.safety_layer_enabled
+        assert state.loop_period > 0 and state.compute_time > 0
+
+        # Bad actions (between good ones, 1/60 s apart: the action QoS keeps only the
+        # latest message): each is counted, the last good target stays.
+        rejected = state.rejected_actions
+        t_bad = time.monotonic()
+        for bad in (("CV", [0.1, 0.0, 0.0]), ("JV", [0.0, float("nan"), 0, 0, 0, 0, 0]),
+                    ("JV", [0.1, 0.2, 0.3])):
+            probe.send(*bad)
+            time.sleep(1 / 60)
+            probe.send("JV", jv_action())
+            time.sleep(1 / 60)
+        assert wait_until(lambda: probe.last_state().rejected_actions == rejected + 3, 5)
+        recent = probe.states_since(t_bad)
+        assert recent and all(m.qd_desired[0] == pytest.approx(JV_SPEED) and not m.holding for m in recent)
+
+        # No good action for > 100 ms: hold (zero-velocity target), the arm stops.
+        assert wait_until(lambda: probe.last_state().holding, 2)
+        assert all(v == 0.0 for v in probe.last_state().qd_desired)
+        assert wait_until(lambda: abs(probe.joint_states[-1][1][0]) < 0.02, 5)
+
+        # No joint state for > 20 ms: no torque at all, reported in the state.
+        probe.pause(True)
+        assert wait_until(lambda: probe.last_state().joint_state_stale, 5)
+        t_stale = time.monotonic()
+        time.sleep(0.3)
+        assert not [t for t in probe.torques if t > t_stale + 0.05]
+        assert all(m.joint_state_stale for m in probe.states_since(t_stale + 0.05))
+        probe.pause(False)
+        assert wait_until(lambda: not probe.last_state().joint_state_stale, 5)
+        t_back = time.monotonic()
+        assert wait_until(lambda: [t for t in probe.torques if t > t_back], 5)
+        assert probe.last_state().holding
+
+        # Still driving after all that.
+        probe.stream("JV", jv_action(), 0.7)
+        assert probe.joint_states[-1][1][0] > 0.4 * JV_SPEED
+        assert ctrl.poll() is None and source.poll() is None
+    text = log.read_text()
+    assert "action rejected: space 'CV' but this controller runs 'JV'" in text
+    assert "action rejected: not finite" in text
+    assert "action rejected: JV needs 7 values, got 3" in text
+    assert "no joint state for 20 ms" in text
+
+
+def test_lockstep_node_ticks_on_each_joint_state(probe, tmp_path):
+    log = tmp_path / "controller.log"
+    with process(source_args("lockstep"), tmp_path / "source.log") as source, \
+            process(controller_args("action_space:=JV", "mode:=lockstep", "safety_layer:=true"), log) as ctrl:
+        assert wait_until(lambda: len(probe.torques) > 50, 60), log.read_text()
+        assert probe.last_state().safety_layer_enabled
+        probe.stream("JV", jv_action(), 1.0)
+        state = probe.last_state()
+        assert not state.holding and state.qd_desired[0] == pytest.approx(JV_SPEED, rel=0.02)
+        # Lockstep: one physics step per tick, so the arm tracks the target exactly.
+        assert probe.joint_states[-1][1][0] == pytest.approx(JV_SPEED, rel=0.05)
+        probe.pause(True)
+        assert wait_until(lambda: probe.last_state().joint_state_stale, 5)
+        assert ctrl.poll() is None and source.poll() is None
+
+
+@pytest.mark.parametrize("param, message", [
+    ("action_space:=JA", "action_space 'JA' is not one of"),
+    ("stiffness:=[1.0, 2.0]", "stiffness needs 7 values"),
+    ("mode:=fast", "mode must be one of"),
+])
+def test_invalid_parameters_stop_the_node_with_a_clear_error(param, message):
+    result = subprocess.run([str(a) for a in controller_args(param)], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    assert message in result.stderr
