@@ -7,6 +7,7 @@ PYTHON_PACKAGES = ("sim_bridge", "controller_node", "policy_node", "thor_tracker
 # An executable is listed here only once it does real work.
 EXECUTABLES = {
     "model_check": "sim_bridge.model_check:main",
+    "sim_bridge": "sim_bridge.node:main",
     "controller": "controller_node.node:main",
     "bag_recorder": "bags.recorder:main", "bag_replay": "bags.replay:main", "bag_metrics": "bags.metrics_cli:main",
     "vae_encoder": "policy_node.perception.node:main", "vae_collect": "policy_node.perception.cli:collect_main", "vae_train": "policy_node.perception.cli:train_main", "vae_evaluate": "policy_node.perception.cli:evaluate_main",

@@ -1,0 +1,84 @@
+"""The sim bridge without ROS: a simulated Panda behind a robot-side command interface.
+
+:class:`BridgeCore` is what the ``sim_bridge`` node wraps: it owns the
+:class:`~sim_bridge.simulation.PandaSim`, feeds commands through
+:class:`~sim_bridge.robot_side.RobotSide` and keeps the counters of
+``msg_defs/BridgeStatus``. Both timing modes use the same :meth:`step`:
+
+- lockstep: the node calls :meth:`submit` then :meth:`step` once per received
+  command (valid or not: a rejected command still advances the robot by one
+  step with the last valid command held, as 1 ms passes on a real robot);
+- realtime: a wall-clock loop calls :meth:`step` every 1 ms and
+  :meth:`submit` runs whenever a command arrives; a step without a new
+  command since the previous step holds the last one and counts as late.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim_bridge.robot_side import DEFAULT_BRAKE_DAMPING, DEFAULT_WATCHDOG_PERIOD, Event, RobotSide
+from sim_bridge.simulation import PHYSICS_DT, Episode, PandaSim
+
+MODES = ("lockstep", "realtime")
+
+
+@dataclass
+class Counters:
+    steps: int = 0
+    commands_late: int = 0  # realtime: steps that held the previous command; lockstep: states republished
+    steps_missed: int = 0  # realtime: steps run more than one period after their wall-clock deadline
+
+
+class BridgeCore:
+    def __init__(self, task: str = "reach", profile: str = "nominal", seed: int = 0, n_obstacles: int = 1,
+                 watchdog_period: float = DEFAULT_WATCHDOG_PERIOD,
+                 brake_damping: tuple[float, ...] = DEFAULT_BRAKE_DAMPING) -> None:
+        self.profile = profile
+        self.n_obstacles = n_obstacles
+        self.sim = PandaSim(task, seed, profile=profile, n_obstacles=n_obstacles)
+        self.robot = RobotSide(watchdog_period, brake_damping, PHYSICS_DT)
+        self.counters = Counters()
+        self._fresh = False
+
+    @property
+    def task(self) -> str:
+        return self.sim.task
+
+    def submit(self, effort) -> str | None:
+        """Hand a received command to the robot side; None if accepted, else the reason it was rejected."""
+        reason = self.robot.submit(effort, self.sim.time)
+        if reason is None:
+            self._fresh = True
+        return reason
+
+    def step(self, count_held_as_late: bool = True) -> list[Event]:
+        """One 1 ms physics step with what the robot side makes of the latest command."""
+        if count_held_as_late and not self._fresh and not self.robot.braking:
+            self.counters.commands_late += 1
+        self._fresh = False
+        tau, events = self.robot.torque(self.sim.time, self.sim.qd)
+        self.sim.step(tau)
+        self.counters.steps += 1
+        events += self.robot.check_joint_limits(self.sim.q)
+        return events
+
+    def reset(self, task: str = "", seed: int | None = None) -> Episode:
+        """New episode; an empty ``task`` keeps the current one (a new task rebuilds the scene)."""
+        if task and task != self.sim.task:
+            # Build first: a bad task raises here and leaves the running scene untouched.
+            new = PandaSim(task, 0 if seed is None else seed, profile=self.profile,
+                           n_obstacles=self.n_obstacles)
+            self.sim.close()
+            self.sim = new
+            episode = new.episode
+        else:
+            episode = self.sim.reset(seed)
+        self.robot.reset()
+        self._fresh = False
+        return episode
+
+    def joint_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What the robot reports: measured q, qd, link-side torque."""
+        return self.sim.q, self.sim.qd, self.sim.tau_measured

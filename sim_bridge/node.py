@@ -1,0 +1,433 @@
+"""sim_bridge: the MuJoCo Panda as a 1 kHz torque-controlled ROS 2 node (a thin shell over BridgeCore).
+
+Topics and QoS come from sim_bridge.topics; the simulation, the robot-side
+command handling and the camera model are ROS-free modules.
+"""
+from __future__ import annotations
+
+import array
+import math
+import queue
+import sys
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+USAGE = """usage: sim_bridge [--help] [--ros-args --params-file sim_bridge/config/sim_bridge.yaml]
+
+The MuJoCo Panda standing in for the real robot: takes gravity-free joint
+torques on /panda/torque_command (msg_defs/JointTorqueCommand) and publishes
+/joint_states every 1 ms physics step, /clock, camera images and info,
+evaluation-only ground truth under /sim/ground_truth, /goal, /sim/status and
+/sim/events; serves /sim/reset (msg_defs/ResetEpisode).
+
+ROS parameters (defaults in sim_bridge/config/sim_bridge.yaml):
+  task (reach|push|obstacle), profile (nominal|gap), seed, n_obstacles (1..3),
+  mode (lockstep|realtime), camera_rate (Hz, 0 = off), image_width,
+  image_height, watchdog_period (s), brake_damping (7 x N m s/rad),
+  ground_truth_rate (Hz), status_rate (Hz), lockstep_resend_timeout (s),
+  lockstep_require_stamp (bool: lockstep commands must carry the header
+  stamp of the joint state they answer; others are dropped as stale)
+"""
+
+
+def _stamp(msg_stamp, ns: int) -> None:
+    msg_stamp.sec, msg_stamp.nanosec = divmod(ns, 1_000_000_000)
+
+
+@dataclass
+class _Snapshot:
+    """What the render thread needs of one instant: taken on the 1 kHz path in microseconds."""
+    stamp_ns: int
+    model: object
+    qpos: np.ndarray
+    mocap_pos: np.ndarray
+    mocap_quat: np.ndarray
+
+
+def main(args: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if args is None else args
+    if "--help" in argv or "-h" in argv:
+        print(USAGE)
+        return 0
+    import rclpy
+    # Not rclpy.experimental.EventsExecutor: with the rclpy of these wheels its
+    # spin() starves the node's other Python threads (camera, realtime loop)
+    # and it runs no timers.
+    from rclpy.executors import SingleThreadedExecutor
+
+    from rclpy.signals import SignalHandlerOptions
+
+    # Ctrl-C raises KeyboardInterrupt here, so the node's threads stop before
+    # the context goes away (with rclpy's handler they would publish into a dead context).
+    rclpy.init(args=[sys.argv[0], *argv], signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = _node_class()()
+    except ValueError as exc:
+        print(f"sim_bridge: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        node.start()
+        executor.spin()
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        node.stop()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def _node_class():
+    """The node class; built on first use so that --help and imports need no ROS."""
+    import mujoco
+    from geometry_msgs.msg import PointStamped, PoseStamped
+    from msg_defs.msg import BridgeStatus, EpisodeEvent, JointTorqueCommand
+    from msg_defs.srv import ResetEpisode
+    from rcl_interfaces.msg import ParameterDescriptor
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import CameraInfo, Image, JointState
+
+    from sim_bridge import panda_limits, topics
+    from sim_bridge.bridge_config import BridgeConfig, parameter_defaults
+    from sim_bridge.bridge_core import BridgeCore
+    from sim_bridge.camera import camera_model, intrinsics
+    from sim_bridge.scenes import CAMERA
+
+    class SimBridgeNode(Node):
+        def __init__(self) -> None:
+            super().__init__("sim_bridge")
+            self.cfg = self._read_parameters()
+            c = self.cfg
+            self.core = BridgeCore(c.task, c.profile, c.seed, c.n_obstacles, c.watchdog_period,
+                                   tuple(c.brake_damping))
+            self.lock = threading.Lock()  # the core is shared by callbacks and the realtime loop
+            self.pub_joint = self._pub(JointState, topics.JOINT_STATES)
+            self.pub_clock = self._pub(Clock, topics.CLOCK_TOPIC)
+            self.pub_image = self._pub(Image, topics.CAMERA_IMAGE)
+            self.pub_info = self._pub(CameraInfo, topics.CAMERA_INFO)
+            self.pub_ee = self._pub(PoseStamped, topics.GT_EE_POSE)
+            self.pub_object = self._pub(PoseStamped, topics.GT_OBJECT_POSE)
+            self.pub_goal = self._pub(PointStamped, topics.GOAL)
+            self.pub_status = self._pub(BridgeStatus, topics.BRIDGE_STATUS)
+            self.pub_event = self._pub(EpisodeEvent, topics.EPISODE_EVENTS)
+            self.create_subscription(JointTorqueCommand, topics.TORQUE_COMMAND.name, self._on_command,
+                                     topics.qos_for(topics.TORQUE_COMMAND))
+            self.create_service(ResetEpisode, topics.RESET_SERVICE, self._on_reset)
+            self._joint_msg = JointState()
+            self._joint_msg.name = list(panda_limits.JOINT_NAMES)
+            self._clock_msg = Clock()
+            self._gt_every = max(1, round(1000.0 / c.ground_truth_rate))
+            self._camera_every = max(1, round(1000.0 / c.camera_rate)) if c.camera_rate > 0 else 0
+            self._last_publish = time.monotonic()
+            self._commands_seen = 0
+            self._event_times: list[float] = []
+            self._events_suppressed = 0
+            self.frames_dropped = 0
+            self.stale_commands = 0
+            self._running = False
+            self._frames: queue.Queue = queue.Queue(maxsize=1)
+            self._threads: list[threading.Thread] = []
+
+        # --- parameters ---------------------------------------------------------
+        def _read_parameters(self) -> BridgeConfig:
+            values = {}
+            for name, default in parameter_defaults().items():
+                self.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=True))
+                values[name] = self.get_parameter(name).value
+            try:
+                cfg = BridgeConfig(
+                    task=str(values["task"]), profile=str(values["profile"]), seed=int(values["seed"]),
+                    n_obstacles=int(values["n_obstacles"]), mode=str(values["mode"]),
+                    camera_rate=float(values["camera_rate"]), image_width=int(values["image_width"]),
+                    image_height=int(values["image_height"]),
+                    watchdog_period=float(values["watchdog_period"]),
+                    brake_damping=tuple(float(v) for v in values["brake_damping"]),
+                    ground_truth_rate=float(values["ground_truth_rate"]),
+                    status_rate=float(values["status_rate"]),
+                    lockstep_resend_timeout=float(values["lockstep_resend_timeout"]),
+                    lockstep_require_stamp=bool(values["lockstep_require_stamp"]))
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"invalid sim_bridge parameter value: {exc}") from None
+            return cfg.validate()
+
+        def _pub(self, msg_type, topic):
+            return self.create_publisher(msg_type, topic.name, topics.qos_for(topic))
+
+        # --- life cycle ---------------------------------------------------------
+        def start(self) -> None:
+            self._running = True
+            if self._camera_every:
+                self._threads.append(threading.Thread(target=self._render_loop, name="camera", daemon=True))
+            if self.cfg.mode == "realtime":
+                self._threads.append(threading.Thread(target=self._realtime_loop, name="physics", daemon=True))
+            # Periodic work runs in a thread of its own, never behind a burst of commands.
+            self._threads.append(threading.Thread(target=self._housekeeping_loop, name="housekeeping",
+                                                  daemon=True))
+            for thread in self._threads:
+                thread.start()
+            with self.lock:
+                self._publish_goal()
+                self._publish_state()
+            self.get_logger().info(
+                f"sim_bridge up: task={self.cfg.task} profile={self.cfg.profile} mode={self.cfg.mode} "
+                f"seed={self.cfg.seed} camera={self.cfg.camera_rate:g} Hz "
+                f"{self.cfg.image_width}x{self.cfg.image_height}")
+
+        def stop(self) -> None:
+            self._running = False
+            for thread in self._threads:
+                thread.join(timeout=2.0)
+            c = self.core.counters
+            self.get_logger().info(
+                f"sim_bridge stopping: {c.steps} steps, {self.core.robot.commands_applied} commands applied, "
+                f"{self.core.robot.commands_rejected} rejected, {c.commands_late} late, "
+                f"{c.steps_missed} steps missed, {self.core.robot.watchdog_trips} watchdog trips, "
+                f"{self.stale_commands} stale lockstep commands dropped, "
+                f"{self.frames_dropped} camera frames dropped")
+
+        # --- commands and stepping ----------------------------------------------
+        def _on_command(self, msg) -> None:
+            with self.lock:
+                self._commands_seen += 1
+                if self.cfg.mode == "lockstep" and self.cfg.lockstep_require_stamp:
+                    stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+                    if stamp != self._sim_ns():
+                        # An answer to a state already stepped past (e.g. a republished one).
+                        self.stale_commands += 1
+                        return
+                reason = self.core.submit(msg.effort)
+                if reason is not None:
+                    self.get_logger().error(f"rejected torque command seq {msg.seq}: {reason}; "
+                                            f"not applied, the last valid command is held",
+                                            throttle_duration_sec=1.0)
+                    self._event("rejected_command", f"seq {msg.seq}: {reason}")
+                if self.cfg.mode == "lockstep":
+                    self._step_and_publish(count_held_as_late=False)
+
+        def _step_and_publish(self, count_held_as_late: bool = True) -> None:
+            for event in self.core.step(count_held_as_late):
+                if event.event in ("watchdog_brake", "joint_limit"):
+                    self.get_logger().warning(event.detail)
+                else:
+                    self.get_logger().info(event.detail)
+                self._event(event.event, event.detail)
+            self._publish_state()
+            steps = self.core.counters.steps
+            if steps % self._gt_every == 0:
+                self._publish_ground_truth()
+            if self._camera_every and steps % self._camera_every == 0:
+                self._snapshot()
+
+        def _housekeeping_loop(self) -> None:
+            status_period, goal_period = 1.0 / self.cfg.status_rate, 1.0
+            resend_period = self.cfg.lockstep_resend_timeout / 2
+            lockstep = self.cfg.mode == "lockstep"
+            now = time.monotonic()
+            next_status, next_goal = now + status_period, now + goal_period
+            while self._running:
+                now = time.monotonic()
+                if now >= next_status:
+                    self._publish_status()
+                    next_status += status_period
+                if now >= next_goal:
+                    with self.lock:
+                        self._publish_goal()
+                    next_goal += goal_period
+                if lockstep:
+                    self._lockstep_resend()
+                wake = min(next_status, next_goal, now + resend_period if lockstep else math.inf)
+                time.sleep(max(0.0, wake - time.monotonic()))
+
+        def _lockstep_resend(self) -> None:
+            # A lost state or command must not stall lockstep: the same state again.
+            if time.monotonic() - self._last_publish < self.cfg.lockstep_resend_timeout:
+                return
+            with self.lock:
+                if self._commands_seen:
+                    self.core.counters.commands_late += 1
+                self._publish_state()
+
+        def _realtime_loop(self) -> None:
+            period = 1e-3
+            deadline = time.monotonic() + period
+            while self._running:
+                now = time.monotonic()
+                if now < deadline:
+                    time.sleep(deadline - now)
+                    continue
+                with self.lock:
+                    if now - deadline > period:
+                        self.core.counters.steps_missed += 1
+                    self._step_and_publish()
+                deadline += period
+                if now - deadline > 0.1:
+                    # Far behind (machine stalled): resume pacing from now instead of bursting.
+                    missed = int((now - deadline) / period)
+                    self.core.counters.steps_missed += missed
+                    deadline = now + period
+
+        # --- publishing ---------------------------------------------------------
+        def _sim_ns(self) -> int:
+            return round(self.core.sim.time * 1e9)
+
+        def _publish_state(self) -> None:
+            ns = self._sim_ns()
+            q, qd, tau = self.core.joint_state()
+            msg = self._joint_msg
+            _stamp(msg.header.stamp, ns)
+            msg.position = array.array("d", q.tobytes())
+            msg.velocity = array.array("d", qd.tobytes())
+            msg.effort = array.array("d", tau.tobytes())
+            self.pub_joint.publish(msg)
+            _stamp(self._clock_msg.clock, ns)
+            self.pub_clock.publish(self._clock_msg)
+            self._last_publish = time.monotonic()
+
+        def _publish_ground_truth(self) -> None:
+            ns = self._sim_ns()
+            sim = self.core.sim
+            pose = PoseStamped()
+            pose.header.frame_id = topics.WORLD_FRAME
+            _stamp(pose.header.stamp, ns)
+            quat = np.zeros(4)
+            mujoco.mju_mat2Quat(quat, sim.tcp_rotation().reshape(-1))
+            self._fill_pose(pose, sim.tcp_position(), quat)
+            self.pub_ee.publish(pose)
+            if sim.task == "push":
+                position, quat = sim.box_pose()
+                box = PoseStamped()
+                box.header = pose.header
+                self._fill_pose(box, position, quat)
+                self.pub_object.publish(box)
+
+        @staticmethod
+        def _fill_pose(msg, position, quat_wxyz) -> None:
+            p, o = msg.pose.position, msg.pose.orientation
+            p.x, p.y, p.z = (float(v) for v in position)
+            o.w, o.x, o.y, o.z = (float(v) for v in quat_wxyz)
+
+        def _publish_goal(self) -> None:
+            msg = PointStamped()
+            msg.header.frame_id = topics.WORLD_FRAME
+            _stamp(msg.header.stamp, self._sim_ns())
+            msg.point.x, msg.point.y, msg.point.z = (float(v) for v in self.core.sim.goal)
+            self.pub_goal.publish(msg)
+
+        def _publish_status(self) -> None:
+            with self.lock:
+                core, robot = self.core, self.core.robot
+                msg = BridgeStatus()
+                _stamp(msg.header.stamp, self._sim_ns())
+                msg.mode, msg.profile, msg.task = self.cfg.mode, self.cfg.profile, core.task
+                msg.sim_time = core.sim.time
+                msg.steps = core.counters.steps
+                msg.commands_applied = robot.commands_applied
+                msg.commands_rejected = robot.commands_rejected
+                msg.commands_late = core.counters.commands_late
+                msg.steps_missed = core.counters.steps_missed
+                msg.watchdog_trips = robot.watchdog_trips
+                msg.braking = robot.braking
+                msg.joint_limit_hits = robot.joint_limit_hits
+            self.pub_status.publish(msg)
+
+        def _event(self, event: str, detail: str) -> None:
+            # At most 20 events a second: a flood of bad commands must not flood /sim/events.
+            now = time.monotonic()
+            self._event_times = [t for t in self._event_times if now - t < 1.0]
+            if len(self._event_times) >= 20:
+                self._events_suppressed += 1
+                return
+            self._event_times.append(now)
+            msg = EpisodeEvent()
+            _stamp(msg.header.stamp, self._sim_ns())
+            msg.event, msg.task, msg.seed = event, self.core.task, int(self.core.sim.episode.seed)
+            msg.detail = detail
+            self.pub_event.publish(msg)
+
+        # --- reset ----------------------------------------------------------------
+        def _on_reset(self, request, response):
+            with self.lock:
+                seed = None if request.seed < 0 else int(request.seed)
+                try:
+                    episode = self.core.reset(request.task, seed)
+                except ValueError as exc:
+                    response.success = False
+                    response.message = str(exc)
+                    self.get_logger().error(f"reset refused: {exc}")
+                    return response
+                self.cfg.task = episode.task
+                response.success = True
+                response.message = f"episode {episode.task} seed {episode.seed}"
+                response.goal.x, response.goal.y, response.goal.z = (float(v) for v in episode.goal)
+                self._event("reset", response.message)
+                self._publish_goal()
+                self._publish_state()
+                if self._camera_every:
+                    self._snapshot()
+            return response
+
+        # --- camera ---------------------------------------------------------------
+        def _snapshot(self) -> None:
+            sim = self.core.sim
+            snap = _Snapshot(self._sim_ns(), sim.model, sim.data.qpos.copy(), sim.data.mocap_pos.copy(),
+                             sim.data.mocap_quat.copy())
+            try:
+                self._frames.put_nowait(snap)
+            except queue.Full:
+                self.frames_dropped += 1
+
+        def _render_loop(self) -> None:
+            # The GL context lives in this thread: rendering never runs on the 1 kHz path.
+            renderer = data = model = None
+            w, h = self.cfg.image_width, self.cfg.image_height
+            info = CameraInfo()
+            info.header.frame_id = topics.CAMERA_FRAME
+            info.width, info.height, info.distortion_model = w, h, "plumb_bob"
+            info.d = [0.0] * 5
+            info.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+            image = Image()
+            image.header.frame_id = topics.CAMERA_FRAME
+            image.width, image.height, image.encoding, image.step = w, h, "rgb8", 3 * w
+            try:
+                while self._running:
+                    try:
+                        snap = self._frames.get(timeout=0.1)
+                    except queue.Empty:
+                        continue
+                    if snap.model is not model:
+                        if renderer is not None:
+                            renderer.close()
+                        model = snap.model
+                        renderer = mujoco.Renderer(model, h, w)
+                        data = mujoco.MjData(model)
+                        k = intrinsics(model, w, h, CAMERA)
+                        info.k = [float(v) for v in k.reshape(-1)]
+                        info.p = [k[0, 0], 0.0, k[0, 2], 0.0, 0.0, k[1, 1], k[1, 2], 0.0, 0.0, 0.0, 1.0, 0.0]
+                    data.qpos[:] = snap.qpos
+                    data.mocap_pos[:] = snap.mocap_pos
+                    data.mocap_quat[:] = snap.mocap_quat
+                    mujoco.mj_kinematics(model, data)
+                    mujoco.mj_camlight(model, data)
+                    renderer.update_scene(data, camera=CAMERA)
+                    pixels = renderer.render()
+                    _stamp(image.header.stamp, snap.stamp_ns)
+                    info.header.stamp = image.header.stamp
+                    image.data = pixels.tobytes()
+                    self.pub_image.publish(image)
+                    self.pub_info.publish(info)
+            finally:
+                if renderer is not None:
+                    renderer.close()
+
+    return SimBridgeNode
+
+
+if __name__ == "__main__":
+    sys.exit(main())

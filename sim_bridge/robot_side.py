@@ -1,0 +1,126 @@
+"""What the real Panda's controller box does with torque commands, without ROS.
+
+The sim bridge node feeds every received command through :class:`RobotSide`
+and steps the simulation with what it returns, as libfranka / the Franka
+control box would:
+
+- a command that is not 7 finite numbers is rejected (never applied) and
+  counted; the last valid command stays in force;
+- valid commands are clamped to ``TAU_MAX`` and rate-limited to
+  ``TAU_RATE_MAX`` (1000 N m/s, i.e. 1 N m per 1 ms step);
+- if no valid command arrived for ``watchdog_period`` seconds of robot time
+  (the simulation clock) the arm is braked by joint damping, ``-D qd``, and
+  one watchdog trip is counted; the first valid command releases the brake.
+  Before the first command of an episode the arm is held the same way,
+  without counting a trip (a real Panda's brakes are engaged until control
+  starts).
+- joint-limit hits (a joint within ``LIMIT_MARGIN`` of a limit) are reported
+  once per approach.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim_bridge import panda_limits
+
+DEFAULT_WATCHDOG_PERIOD = 0.020  # s
+# Braking damping (N m s/rad): stops the arm from 1 rad/s within a few
+# tens of ms without exceeding the torque limits at the Panda's joint speeds.
+DEFAULT_BRAKE_DAMPING = (40.0, 40.0, 40.0, 40.0, 5.0, 5.0, 3.0)
+LIMIT_MARGIN = 1e-3  # rad
+
+
+@dataclass
+class Event:
+    """Something the robot reports: watchdog_brake, watchdog_release, joint_limit, rejected_command."""
+    event: str
+    detail: str
+
+
+class RobotSide:
+    """Validation, clamping, rate limiting, watchdog braking and joint-limit reports."""
+
+    def __init__(self, watchdog_period: float = DEFAULT_WATCHDOG_PERIOD,
+                 brake_damping: tuple[float, ...] | np.ndarray = DEFAULT_BRAKE_DAMPING,
+                 dt: float = 0.001) -> None:
+        if not watchdog_period > 0.0:
+            raise ValueError(f"watchdog_period must be > 0 s, got {watchdog_period}")
+        damping = np.asarray(brake_damping, dtype=float)
+        if damping.shape != (panda_limits.N_JOINTS,) or not np.all(damping >= 0.0):
+            raise ValueError(f"brake_damping must be {panda_limits.N_JOINTS} values >= 0, got {brake_damping}")
+        self.watchdog_period = float(watchdog_period)
+        self.brake_damping = damping
+        self.max_step = panda_limits.TAU_RATE_MAX * dt
+        self.commands_applied = 0
+        self.commands_rejected = 0
+        self.watchdog_trips = 0
+        self.joint_limit_hits = 0
+        self.reset()
+
+    def reset(self) -> None:
+        """A new episode: hold until the first command; nothing carried over."""
+        self._command: np.ndarray | None = None
+        self._last_valid_time = -math.inf
+        self._output = np.zeros(panda_limits.N_JOINTS)
+        self._at_limit = np.zeros(panda_limits.N_JOINTS, dtype=bool)
+        self.braking = True
+        self._tripped = False
+
+    def submit(self, effort, time: float) -> str | None:
+        """Take one command received at robot time ``time``; None if accepted, else why not."""
+        try:
+            tau = np.asarray(effort, dtype=float).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            self.commands_rejected += 1
+            return f"not numeric ({exc})"
+        if tau.shape != (panda_limits.N_JOINTS,):
+            self.commands_rejected += 1
+            return f"expected {panda_limits.N_JOINTS} joint torques, got {tau.size}"
+        if not np.all(np.isfinite(tau)):
+            self.commands_rejected += 1
+            bad = [panda_limits.JOINT_NAMES[i] for i in np.flatnonzero(~np.isfinite(tau))]
+            return f"non-finite torque (NaN/Inf) for {', '.join(bad)}"
+        self._command = tau
+        self._last_valid_time = time
+        self.commands_applied += 1
+        return None
+
+    def torque(self, time: float, qd: np.ndarray) -> tuple[np.ndarray, list[Event]]:
+        """The gravity-free torque for the step starting at ``time``, and what to report."""
+        events: list[Event] = []
+        stale = self._command is None or time - self._last_valid_time > self.watchdog_period
+        if stale and not self.braking:
+            self.braking = True
+            self._tripped = True
+            self.watchdog_trips += 1
+            events.append(Event("watchdog_brake", f"no valid command for more than "
+                                f"{self.watchdog_period * 1e3:.0f} ms: braking by joint damping"))
+        elif not stale and self.braking:
+            self.braking = False
+            if self._tripped:
+                events.append(Event("watchdog_release", "commands are back: braking released"))
+            self._tripped = False
+        if self.braking:
+            # Braking is not rate limited: the real robot's brakes engage at once.
+            target = -self.brake_damping * np.asarray(qd, dtype=float)
+            self._output = np.clip(target, -panda_limits.TAU_MAX, panda_limits.TAU_MAX)
+        else:
+            target = np.clip(self._command, -panda_limits.TAU_MAX, panda_limits.TAU_MAX)
+            self._output = self._output + np.clip(target - self._output, -self.max_step, self.max_step)
+        return self._output.copy(), events
+
+    def check_joint_limits(self, q: np.ndarray) -> list[Event]:
+        """Report each joint that reaches a limit (once, until it leaves the margin again)."""
+        at_limit = (q <= panda_limits.Q_MIN + LIMIT_MARGIN) | (q >= panda_limits.Q_MAX - LIMIT_MARGIN)
+        new = at_limit & ~self._at_limit
+        self._at_limit = at_limit
+        events = []
+        for i in np.flatnonzero(new):
+            self.joint_limit_hits += 1
+            side = "lower" if q[i] <= panda_limits.Q_MIN[i] + LIMIT_MARGIN else "upper"
+            events.append(Event("joint_limit", f"{panda_limits.JOINT_NAMES[i]} at its {side} limit "
+                                f"({q[i]:+.4f} rad)"))
+        return events
