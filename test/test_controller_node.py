@@ -179,7 +179,10 @@ def test_lockstep_node_ticks_on_each_joint_state(probe, tmp_path):
             process(controller_args("action_space:=JV", "mode:=lockstep", "safety_layer:=true"), log) as ctrl:
         assert wait_until(lambda: len(probe.torques) > 50, 60), log.read_text()
         assert probe.last_state().safety_layer_enabled
-        probe.stream("JV", jv_action(), 1.0)
+        # Lockstep runs as fast as the round trip allows: stream until 1 s of simulated time.
+        ticks0, end = len(probe.torques), time.monotonic() + 60
+        while len(probe.torques) - ticks0 < 1000 and time.monotonic() < end:
+            probe.stream("JV", jv_action(), 0.1)
         state = probe.last_state()
         assert not state.holding and state.qd_desired[0] == pytest.approx(JV_SPEED, rel=0.02)
         # Lockstep: one physics step per tick, so the arm tracks the target exactly.
