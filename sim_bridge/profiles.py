@@ -1,7 +1,12 @@
 """Dynamics profiles: the training simulator (``nominal``) and the stand-in for the real robot (``gap``).
 
-``nominal`` is the MuJoCo model exactly as compiled from the one Panda URDF,
-so the robot's internal Pinocchio model (its gravity compensation) is exact.
+``nominal`` is the MuJoCo model as compiled from the one Panda URDF plus the
+reflected rotor inertia (armature 0.1 kg m^2 on every joint, as in MuJoCo
+Menagerie's Panda), which the URDF lacks. Without it, libfranka's joint
+impedance gains are unstable when the torque is held for 1/120 s (the
+training control rate: joint 7's D*dt/I exceeds 2) and where joints 1 and 3
+line up even at 1 kHz. Armature does not enter gravity, so the robot's
+internal Pinocchio model (its gravity compensation) is exact in ``nominal``.
 
 ``gap`` plays the real Panda of a sim-to-real deployment. Its physics differ
 from what the robot's internal model (and a policy trained in ``nominal``)
@@ -66,12 +71,12 @@ class DynamicsProfile:
         mujoco.mj_setConst(model, data)
 
 
-NOMINAL = DynamicsProfile(name="nominal")
+NOMINAL = DynamicsProfile(name="nominal", armature=(0.1,) * 7)
 GAP = DynamicsProfile(
     name="gap",
     frictionloss=(0.5, 0.5, 0.4, 0.4, 0.2, 0.2, 0.15),
     damping=(0.4, 0.4, 0.3, 0.3, 0.1, 0.1, 0.05),
-    armature=(0.1, 0.1, 0.1, 0.1, 0.05, 0.05, 0.05),
+    armature=(0.13, 0.13, 0.12, 0.12, 0.08, 0.08, 0.08),
     payload_mass=0.3,
     payload_offset=(0.0, 0.0, 0.02),
     encoder_noise_q=5e-5,
