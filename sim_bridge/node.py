@@ -8,6 +8,7 @@ from __future__ import annotations
 import array
 import math
 import queue
+import signal
 import sys
 import threading
 import time
@@ -60,8 +61,8 @@ def main(args: list[str] | None = None) -> int:
 
     from rclpy.signals import SignalHandlerOptions
 
-    # Ctrl-C raises KeyboardInterrupt here, so the node's threads stop before
-    # the context goes away (with rclpy's handler they would publish into a dead context).
+    # Our own SIGINT/SIGTERM handling, so the node's threads stop before the
+    # context goes away (with rclpy's handler they would publish into a dead context).
     rclpy.init(args=[sys.argv[0], *argv], signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = _node_class()()
@@ -71,9 +72,14 @@ def main(args: list[str] | None = None) -> int:
         return 2
     executor = SingleThreadedExecutor()
     executor.add_node(node)
+    stop = threading.Event()
+    # Python runs signal handlers only between C calls: spin in short slices.
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
     try:
         node.start()
-        executor.spin()
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
     finally:
@@ -131,6 +137,7 @@ def _node_class():
             self._events_suppressed = 0
             self.frames_dropped = 0
             self.stale_commands = 0
+            self._last_reason, self._last_reason_time = "", 0.0
             self._running = False
             self._frames: queue.Queue = queue.Queue(maxsize=1)
             self._threads: list[threading.Thread] = []
@@ -204,9 +211,13 @@ def _node_class():
                         return
                 reason = self.core.submit(msg.effort)
                 if reason is not None:
-                    self.get_logger().error(f"rejected torque command seq {msg.seq}: {reason}; "
-                                            f"not applied, the last valid command is held",
-                                            throttle_duration_sec=1.0)
+                    now = time.monotonic()
+                    # Every new kind of fault is logged; a repeated one once a second.
+                    if reason != self._last_reason or now - self._last_reason_time > 1.0:
+                        self.get_logger().error(f"rejected torque command seq {msg.seq}: {reason}; "
+                                                f"not applied, the last valid command is held "
+                                                f"({self.core.robot.commands_rejected} rejected so far)")
+                        self._last_reason, self._last_reason_time = reason, now
                     self._event("rejected_command", f"seq {msg.seq}: {reason}")
                 if self.cfg.mode == "lockstep":
                     self._step_and_publish(count_held_as_late=False)
@@ -338,13 +349,15 @@ def _node_class():
             self.pub_status.publish(msg)
 
         def _event(self, event: str, detail: str) -> None:
-            # At most 20 events a second: a flood of bad commands must not flood /sim/events.
-            now = time.monotonic()
-            self._event_times = [t for t in self._event_times if now - t < 1.0]
-            if len(self._event_times) >= 20:
-                self._events_suppressed += 1
-                return
-            self._event_times.append(now)
+            if event == "rejected_command":
+                # At most 20 a second: a flood of bad commands must not flood /sim/events
+                # (nor crowd out the watchdog and reset events, which always go out).
+                now = time.monotonic()
+                self._event_times = [t for t in self._event_times if now - t < 1.0]
+                if len(self._event_times) >= 20:
+                    self._events_suppressed += 1
+                    return
+                self._event_times.append(now)
             msg = EpisodeEvent()
             _stamp(msg.header.stamp, self._sim_ns())
             msg.event, msg.task, msg.seed = event, self.core.task, int(self.core.sim.episode.seed)
