@@ -25,7 +25,7 @@ def run_dir(task: str, space: str, seed: int, runs: Path = RUNS) -> Path:
 def _task_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--task", choices=("reach", "push"), default="reach")
     p.add_argument("--control-hz", type=int, default=120, help="controller rate in training (120 as the thesis; up to 1000)")
-    p.add_argument("--profile", default="nominal_rotor", help="simulator profile (nominal_rotor, nominal, gap)")
+    p.add_argument("--profile", default="nominal", help="simulator profile (nominal, gap)")
 
 
 def train_main(argv: list[str] | None = None) -> int:

@@ -13,14 +13,11 @@ physics runs at 1 kHz; see :mod:`policy_node.timing` for the exact split.
 The safety layer (low-pass, rate limiter) is off in training, as in the thesis
 (it breaks the Markov property); ``safety=True`` turns it on for evaluation.
 
-Profiles: ``nominal`` and ``gap`` are the simulator's
-(:mod:`sim_bridge.profiles`); ``nominal_rotor`` (the training default) is
-``nominal`` plus a rotor armature of 0.1 kg m^2 on every joint, the order of
-the Panda's reflected rotor inertia. Why: ``nominal`` has no armature, and the
-libfranka impedance gains of the controller are then unstable on the light
-wrist joints — joint 7 (D = 15 N m s/rad) oscillates at the torque limit
-even at 1 kHz, joints 5-7 diverge at 120 Hz. With the armature every space
-holds still at 120 Hz. (``gap`` has armature and is stable.)
+Profiles: ``nominal`` (training) and ``gap`` (:mod:`sim_bridge.profiles`).
+``nominal_rotor`` is the name the first runs of this study recorded: nominal
+plus a rotor armature of 0.1 kg m^2 on every joint, made here before
+sim_bridge's ``nominal`` gained exactly that armature (commit ca09547); it now
+resolves to ``nominal``, the same physics.
 
 Episodes: a time limit only (``truncated``), no early termination.
 ``max_episode_steps`` defaults to 200 for reach (3.3 s; the arm needs < 2 s)
@@ -36,7 +33,6 @@ episode ``s``; ``{"goal": xyz}`` (reach) sets the goal, for the evaluation grid.
 """
 from __future__ import annotations
 
-from dataclasses import replace
 from typing import Any
 
 import gymnasium as gym
@@ -44,22 +40,20 @@ import numpy as np
 
 from controller_node.action_spaces import ACTION_SPACES, make_controller
 from policy_node import rewards
-from policy_node.observation import ObservationBuilder, ObservationSpec, box_yaw
+from policy_node.observation import OBSERVATION_BOUND, ObservationBuilder, ObservationSpec, box_yaw
 from policy_node.timing import boundary, check_rates
-from sim_bridge.profiles import NOMINAL, DynamicsProfile, profile_by_name
+from sim_bridge.profiles import DynamicsProfile, profile_by_name
 from sim_bridge.simulation import PandaSim
 
 SUCCESS_RADIUS = 0.05  # m
 DEFAULT_EPISODE_STEPS = {"reach": 200, "push": 400}
-TRAINING_PROFILE = "nominal_rotor"
-ROTOR_ARMATURE = 0.1  # kg m^2, every joint
+TRAINING_PROFILE = "nominal"
+LEGACY_PROFILES = {"nominal_rotor": "nominal"}
 
 
 def resolve_profile(name: str) -> DynamicsProfile:
-    """A simulator profile by name, ``nominal_rotor`` included (see the module notes)."""
-    if name == TRAINING_PROFILE:
-        return replace(NOMINAL, name=TRAINING_PROFILE, armature=(ROTOR_ARMATURE,) * 7)
-    return profile_by_name(name)
+    """A simulator profile by name, the legacy ``nominal_rotor`` included (see the module notes)."""
+    return profile_by_name(LEGACY_PROFILES.get(name, name))
 
 
 class PandaEnv(gym.Env):
@@ -90,7 +84,8 @@ class PandaEnv(gym.Env):
         self.builder = ObservationBuilder(self.obs_spec)
         self._goal_site = self.sim.model.site("goal").id
         self.action_space = gym.spaces.Box(-1.0, 1.0, (self.controller.dim,), dtype=np.float32)
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.obs_spec.dim,), dtype=np.float32)
+        self.observation_space = gym.spaces.Box(-OBSERVATION_BOUND, OBSERVATION_BOUND, (self.obs_spec.dim,),
+                                                dtype=np.float32)
         self._seed = seed
         self._prev_action = np.zeros(self.controller.dim)
         self._tau = np.zeros(7)

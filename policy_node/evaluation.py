@@ -73,7 +73,7 @@ def summarize(results: list[EpisodeResult]) -> dict:
     }
 
 
-def evaluate(model, task: str, action_space: str, profile: str = "nominal_rotor", control_hz: int = 120,
+def evaluate(model, task: str, action_space: str, profile: str = "nominal", control_hz: int = 120,
              push_episodes: int = PUSH_EVAL_EPISODES, grid_points: int = GRID_POINTS,
              safety: bool = False, box_orientation: bool = False, progress: bool = True) -> dict:
     """Evaluate an SB3 model (anything with ``predict``) and return figures plus episodes."""

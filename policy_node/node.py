@@ -184,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
     import rclpy
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.experimental import EventsExecutor
 
     rclpy.init(args=["policy", *args])
@@ -195,7 +195,10 @@ def main(argv: list[str] | None = None) -> int:
         except ConfigError as e:
             rclpy.logging.get_logger("policy").fatal(f"configuration error: {e}")
             return 2
-        executor = EventsExecutor()
+        # EventsExecutor (low latency) for wall time; its timers do not follow /clock,
+        # so on simulation time the node spins a SingleThreadedExecutor.
+        sim_time = node.get_parameter("use_sim_time").value
+        executor = SingleThreadedExecutor() if sim_time else EventsExecutor()
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -34,6 +34,9 @@ from sim_bridge.panda_model import PandaKinematics
 SPEC_VERSION = 1
 POSITION_OFFSET = np.array([0.5, 0.0, 0.3])  # m, roughly the workspace centre
 POSITION_SCALE = 2.0  # 1/m
+# Every entry is clipped to +-OBSERVATION_BOUND: a finite observation space; only a
+# diverging simulation (|qd| > 100 QD_MAX) would reach it.
+OBSERVATION_BOUND = 100.0
 
 _Q_SPAN = panda_limits.Q_MAX - panda_limits.Q_MIN
 
@@ -139,4 +142,4 @@ class ObservationBuilder:
                 out[24] = np.sin(4.0 * box_yaw_rad)
         if not np.all(np.isfinite(out)):
             raise ValueError("observation is not finite")
-        return out.copy()
+        return np.clip(out, -OBSERVATION_BOUND, OBSERVATION_BOUND)

@@ -51,6 +51,7 @@ def ship(run_dir: Path, evaluation: dict, root: Path = POLICY_ROOT) -> Path:
     figures = {k: v for k, v in evaluation.items() if k != "per_episode"}
     info = {key: train[key] for key in ("task", "action_space", "seed", "steps", "control_hz", "profile",
                                         "observation_spec", "command")}
+    info["profile"] = {"nominal_rotor": "nominal"}.get(info["profile"], info["profile"])  # envs.LEGACY_PROFILES
     info["evaluation"] = figures
     (dest / "policy.json").write_text(json.dumps(info, indent=2) + "\n")
     manifest_path = Path(root) / "manifest.json"

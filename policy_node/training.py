@@ -52,7 +52,7 @@ class TrainConfig:
     seed: int = 0
     total_steps: int = 100_000
     control_hz: int = 120
-    profile: str = "nominal_rotor"
+    profile: str = "nominal"
     n_envs: int = N_ENVS
     checkpoint_every: int = 50_000
     threads: int = 1

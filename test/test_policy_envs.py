@@ -1,0 +1,114 @@
+"""The gymnasium environments: checker-clean in every action space, exact rates, episodes, randomization."""
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import policy_node.envs  # noqa: F401  (registers the ids)
+from controller_node.action_spaces import ACTION_SPACES, action_dim
+from policy_node.envs import PandaEnv, resolve_profile
+from policy_node.timing import boundary, check_rates
+
+
+@pytest.mark.parametrize("space", ACTION_SPACES)
+@pytest.mark.parametrize("env_id", ["PandaReach-v0", "PandaPush-v0"])
+def test_gymnasium_checker_is_clean(env_id, space):
+    env = gym.make(env_id, action_space=space, seed=0, max_episode_steps=5)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped, skip_render_check=True)
+    ours = [w for w in caught if "gymnasium" in str(w.filename) or "policy_node" in str(w.filename)]
+    assert not ours, [str(w.message) for w in ours]
+    assert env.action_space.shape == (action_dim(space),)
+    assert env.observation_space.shape == ((20,) if env_id == "PandaReach-v0" else (23,))
+    env.close()
+
+
+def test_physics_steps_per_policy_step_are_distributed_exactly():
+    lengths = [boundary(k + 1, 60) - boundary(k, 60) for k in range(60)]
+    assert set(lengths) == {16, 17} and sum(lengths) == 1000
+    ticks = [boundary(j + 1, 120) - boundary(j, 120) for j in range(120)]
+    assert set(ticks) == {8, 9} and sum(ticks) == 1000
+    with pytest.raises(ValueError):
+        check_rates(60, 30)
+    with pytest.raises(ValueError):
+        check_rates(60, 2000)
+
+
+@pytest.mark.parametrize("control_hz,ticks_per_second", [(120, 120), (1000, 1000)])
+def test_env_time_and_control_ticks_follow_the_clocks(control_hz, ticks_per_second):
+    env = PandaEnv("reach", "JV", control_hz=control_hz, seed=0)
+    env.reset(seed=0)
+    calls = []
+    original = env.controller.torque
+    env.controller.torque = lambda q, qd, dt: (calls.append(dt), original(q, qd, dt))[1]
+    for k in range(60):
+        env.step(np.zeros(7))
+        assert env.sim.time == pytest.approx(boundary(k + 1, 60) * 1e-3)
+    assert len(calls) == ticks_per_second
+    assert sum(calls) == pytest.approx(1.0)
+
+
+def test_reset_options_and_episode_end():
+    env = PandaEnv("reach", "CV", seed=0, max_episode_steps=3)
+    obs, info = env.reset(options={"goal": [0.4, 0.1, 0.3], "episode_seed": 7})
+    np.testing.assert_allclose(env.sim.goal, [0.4, 0.1, 0.3])
+    assert info["episode_seed"] == 7
+    for _ in range(2):
+        *_, truncated, info = env.step(np.zeros(3))
+        assert not truncated and "is_success" not in info
+    *_, truncated, info = env.step(np.zeros(3))
+    assert truncated
+    assert info["is_success"] == (info["distance"] < 0.05)
+    assert 0.0 <= info["ecv"] <= 1.0
+
+
+def test_reset_is_reproducible_with_a_seed():
+    a, b = PandaEnv("push", "JV"), PandaEnv("push", "JV")
+    oa, _ = a.reset(seed=11)
+    ob, _ = b.reset(seed=11)
+    np.testing.assert_array_equal(oa, ob)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        act = rng.uniform(-1, 1, 7)
+        np.testing.assert_array_equal(a.step(act)[0], b.step(act)[0])
+
+
+def test_push_randomizes_box_mass_and_friction_per_episode():
+    env = PandaEnv("push", "CV", seed=0)
+    masses, frictions = set(), set()
+    box_body, box_geom = env.sim.model.body("box").id, env.sim.model.geom("box").id
+    for seed in range(4):
+        env.reset(seed=seed)
+        masses.add(round(float(env.sim.model.body_mass[box_body]), 6))
+        frictions.add(round(float(env.sim.model.geom_friction[box_geom][0]), 6))
+    assert len(masses) == 4 and len(frictions) == 4
+    assert all(0.2 <= m <= 0.6 for m in masses) and all(0.3 <= f <= 0.8 for f in frictions)
+
+
+@pytest.mark.parametrize("space", ["JV", "JP", "CV", "OI_JV", "MI_CP"])
+def test_zero_motion_command_holds_still_in_the_training_profile(space):
+    """With the rotor armature of nominal, a hold at 120 Hz control does not excite the wrist."""
+    env = PandaEnv("reach", space, seed=0)
+    env.reset(seed=0)
+    for _ in range(60):
+        # a = 0 holds for the velocity spaces; for JP/MI_CP hold by commanding the current target
+        if space == "JP":
+            spec = env.controller.spec
+            a = 2 * (env.sim.q - spec.low) / (spec.high - spec.low) - 1
+        else:
+            a = np.zeros(env.action_space.shape)
+        env.step(a)
+    assert np.max(np.abs(env.sim.qd_true)) < 0.05
+
+
+def test_profile_names():
+    assert resolve_profile("nominal_rotor") is resolve_profile("nominal")
+    assert resolve_profile("nominal").armature == (0.1,) * 7
+    assert resolve_profile("gap").name == "gap"
+    with pytest.raises(ValueError):
+        resolve_profile("nope")
+    with pytest.raises(ValueError, match="action space"):
+        PandaEnv("reach", "XYZ")
