@@ -1,0 +1,45 @@
+"""A short real PPO run (a few thousand steps) improves the return on reaching; run outputs are complete."""
+import json
+
+import numpy as np
+
+from policy_node.envs import PandaEnv
+from policy_node.evaluation import reach_goal_grid, run_episode
+from policy_node.training import TrainConfig, read_episodes, train
+
+GOALS = [np.array(g) for g in ([0.45, 0.15, 0.3], [0.5, -0.15, 0.35], [0.4, 0.0, 0.25], [0.55, 0.1, 0.4])]
+
+
+def mean_return(model, env) -> float:
+    act = lambda obs: model.predict(obs, deterministic=True)[0]  # noqa: E731
+    return float(np.mean([run_episode(env, act, {"goal": g, "episode_seed": i}).episode_return
+                          for i, g in enumerate(GOALS)]))
+
+
+def test_short_training_improves_return_over_the_untrained_policy(tmp_path):
+    from stable_baselines3 import PPO
+
+    config = TrainConfig(task="reach", action_space="JV", seed=0, total_steps=4096, n_envs=2,
+                         checkpoint_every=2048, env_kwargs={"max_episode_steps": 60})
+    env = PandaEnv("reach", "JV", seed=1, max_episode_steps=60)
+    # The same seed builds the same initial network: the baseline is the policy before learning.
+    train(TrainConfig(**{**config.__dict__, "total_steps": 1}), tmp_path / "untrained")
+    before = mean_return(PPO.load(tmp_path / "untrained" / "model.zip", device="cpu"), env)
+    path = train(config, tmp_path / "run", command="test")
+    after = mean_return(PPO.load(path, device="cpu"), env)
+    assert after > before + 0.5, (before, after)
+
+    record = json.loads((tmp_path / "run" / "train.json").read_text())
+    assert record["steps"] >= 4096 and record["observation_spec"]["name"] == "reach"
+    steps, returns = read_episodes(tmp_path / "run")
+    assert len(steps) >= 4096 // 60 - 2 and np.all(np.diff(steps) >= 0)
+    assert np.all(np.isfinite(returns))
+    assert list((tmp_path / "run" / "checkpoints").glob("ppo_*_steps.zip"))
+    assert (tmp_path / "run" / "progress.csv").is_file()
+
+
+def test_goal_grid_spans_the_goal_region():
+    grid = reach_goal_grid()
+    assert grid.shape == (27, 3)
+    np.testing.assert_allclose(grid.min(axis=0), [0.30, -0.30, 0.15])
+    np.testing.assert_allclose(grid.max(axis=0), [0.65, 0.30, 0.55])
