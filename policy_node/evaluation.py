@@ -111,9 +111,20 @@ def markdown_table(summaries: list[dict], title: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def json_safe(value):
+    """NaN (NTE of JT) as null: strict JSON."""
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [json_safe(v) for v in value]
+    return value
+
+
 def write_reports(summaries: list[dict], out_prefix: Path, title: str) -> None:
     """``<prefix>.json`` (everything) and ``<prefix>.md`` (the table)."""
     out_prefix = Path(out_prefix)
     out_prefix.parent.mkdir(parents=True, exist_ok=True)
-    out_prefix.with_suffix(".json").write_text(json.dumps(summaries, indent=1) + "\n")
+    out_prefix.with_suffix(".json").write_text(json.dumps(json_safe(summaries), indent=1) + "\n")
     out_prefix.with_suffix(".md").write_text(markdown_table(summaries, title))

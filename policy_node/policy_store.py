@@ -48,7 +48,9 @@ def ship(run_dir: Path, evaluation: dict, root: Path = POLICY_ROOT) -> Path:
     dest = policy_dir(train["task"], train["action_space"], root)
     dest.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(run_dir / "model.zip", dest / "model.zip")
-    figures = {k: v for k, v in evaluation.items() if k != "per_episode"}
+    from policy_node.evaluation import json_safe
+
+    figures = json_safe({k: v for k, v in evaluation.items() if k != "per_episode"})
     info = {key: train[key] for key in ("task", "action_space", "seed", "steps", "control_hz", "profile",
                                         "observation_spec", "command")}
     info["profile"] = {"nominal_rotor": "nominal"}.get(info["profile"], info["profile"])  # envs.LEGACY_PROFILES

@@ -46,25 +46,25 @@ def _train_subprocess(task: str, space: str, seed: int, steps: int, control_hz: 
         return subprocess.call(["nice", "-n", "10", *cmd], stdout=log, stderr=subprocess.STDOUT)
 
 
-def _evaluation(out_dir: Path, refresh: bool = False) -> dict:
+def _evaluation(out_dir: Path, profile: str | None = None, refresh: bool = False) -> dict:
     """Cached evaluation of a run's final model (recomputed when the model is newer)."""
     from stable_baselines3 import PPO
 
-    from policy_node.evaluation import evaluate
+    from policy_node.evaluation import evaluate, json_safe
 
-    cache, model_path = out_dir / "eval.json", out_dir / "model.zip"
+    cache, model_path = out_dir / "study_eval.json", out_dir / "model.zip"
     if cache.is_file() and not refresh and cache.stat().st_mtime >= model_path.stat().st_mtime:
         return json.loads(cache.read_text())[0]
     meta = json.loads((out_dir / "train.json").read_text())
     summary = evaluate(PPO.load(model_path, device="cpu"), meta["task"], meta["action_space"],
-                       profile=meta["profile"], control_hz=meta["control_hz"], progress=False)
-    summary["steps"] = meta["steps"]
-    cache.write_text(json.dumps([summary], indent=1) + "\n")
-    return summary
+                       profile=profile or meta["profile"], control_hz=meta["control_hz"], progress=False)
+    summary["steps"], summary["seed"] = meta["steps"], meta["seed"]
+    cache.write_text(json.dumps(json_safe([summary]), indent=1) + "\n")
+    return json.loads(cache.read_text())[0]
 
 
 def _pm(values: list[float], fmt: str = ".0f") -> str:
-    arr = np.array([v for v in values if v is not None and np.isfinite(v)])
+    arr = np.array([v for v in values if v is not None and np.isfinite(v)], dtype=float)
     if arr.size == 0:
         return "–"
     return f"{np.mean(arr):{fmt}} ± {np.std(arr):{fmt}}"
@@ -128,7 +128,7 @@ def run_study(task: str, spaces: list[str], seeds: list[int], steps: int, stages
             d = run_dir(task, space, sd, runs)
             ers.append(stage_rewards(d, steps, stages))
             curves[space].append(read_episodes(d))
-            e = _evaluation(d)
+            e = _evaluation(d, profile)
             evals.append(e)
             key = (e["success_rate"], -e["acc_cm_mean"])
             if space not in best or key > best[space][0]:
@@ -146,7 +146,7 @@ def run_study(task: str, spaces: list[str], seeds: list[int], steps: int, stages
         })
     columns = [c for c in (rows[0].keys() if rows else []) if not c.startswith("_")]
     md = [f"## {task}: episodic reward during training and evaluation of the final policies", "",
-          f"{len(seeds)} seed(s) per space, ER at {', '.join(map(str, stage_steps))} steps (mean ± std over seeds); "
+          f"Seeds {', '.join(map(str, seeds))} where trained (column `seeds`), ER at {', '.join(map(str, stage_steps))} steps (mean ± std over seeds); "
           f"evaluation of the final models in `{profile}` at {control_hz} Hz control "
           f"({'27-goal grid' if task == 'reach' else 'seeded push episodes'}).", "",
           "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
@@ -159,7 +159,7 @@ def run_study(task: str, spaces: list[str], seeds: list[int], steps: int, stages
             for er, e in zip(r["_er"], r["_eval"]):
                 writer.writerow([r["space"], e.get("seed", ""), *[f"{v:.2f}" for v in er], e.get("steps", ""),
                                  f"{e['success_rate']:.1f}", f"{e['acc_cm_mean']:.3f}", f"{e['ecv_pct_mean']:.2f}",
-                                 f"{e['nte_mean']:.5f}"])
+                                 "" if e["nte_mean"] is None else f"{e['nte_mean']:.5f}"])
     if curves:
         learning_curves_png(curves, steps, out / f"{task}_learning_curves.png",
                             f"{task}: training episodic reward (mean ± std over seeds)")
