@@ -79,6 +79,10 @@ from sim_bridge import panda_limits
 BASE_SPACES = ("JT", "JP", "JV", "CP", "CV")
 ACTION_SPACES: tuple[str, ...] = BASE_SPACES + tuple(
     f"{mode}_{base}" for base in ("JP", "JV", "CP", "CV") for mode in ("OI", "MI"))
+# Chapter 7's RMP motion space (controller_node.rmp_space) is kept apart from chapter 6's 13,
+# which the chapter-6 studies iterate over; the controller node accepts every one of these.
+RMP_SPACE = "RMP"
+CONTROLLER_SPACES: tuple[str, ...] = ACTION_SPACES + (RMP_SPACE,)
 
 N = panda_limits.N_JOINTS
 
@@ -101,8 +105,11 @@ class SpaceSpec:
 def space_spec(name: str, config: ControllerConfig | None = None) -> SpaceSpec:
     """Dimension, bounds and delta constant of one action space."""
     config = config or ControllerConfig()
+    if name == RMP_SPACE:  # a = reactive joint displacement d_q / rmp_action_scale
+        scale = np.full(N, config.rmp_action_scale)
+        return SpaceSpec(name, name, "abs", N, -scale, scale, None)
     if name not in ACTION_SPACES:
-        raise ValueError(f"unknown action space {name!r}; expected one of {', '.join(ACTION_SPACES)}")
+        raise ValueError(f"unknown action space {name!r}; expected one of {', '.join(CONTROLLER_SPACES)}")
     mode, base = name.split("_") if "_" in name else ("abs", name)
     speed = np.full(3, config.max_linear_speed)
     low, high, c_default = {
@@ -178,7 +185,7 @@ class ActionSpaceController:
             self._v_d = np.zeros(N)
         elif base == "JP":
             self._v_d = self._q_d.copy()
-        elif base == "JV":
+        elif base in ("JV", RMP_SPACE):
             self._v_d = np.zeros(N)
         else:
             self.ik.hold_orientation_of(q)
@@ -220,6 +227,8 @@ class ActionSpaceController:
             self._q_d = v_d.copy()
         elif base == "JV":
             self._qd_d = v_d.copy()
+        elif base == RMP_SPACE:
+            self._set_rmp_displacement(v_d)
         else:
             self._qd_d = self._cartesian_joint_velocity(q)
         if base != "JT":
@@ -265,6 +274,11 @@ class ActionSpaceController:
             if self.spec.cartesian:
                 self._qd_d = self._cartesian_joint_velocity(q)
             self._q_d = np.clip(self._q_d + self._qd_d * dt, panda_limits.Q_MIN, panda_limits.Q_MAX)
+        return self._track(q, qd, dt)
+
+    def _track(self, q: np.ndarray, qd: np.ndarray, dt: float) -> np.ndarray:
+        """(q_d, qd_d) -> safety layer (if on) -> joint impedance law -> torque limits."""
+        cfg = self.config
         if cfg.safety:
             if dt > self.rate_limiter.max_dt + 1e-12:
                 raise ValueError(f"the {cfg.rate_limiter} rate limiter needs control ticks of at most "
@@ -319,7 +333,7 @@ def make_controller(name: str, policy_dt: float, safety: bool = False,
                     gains: tuple[np.ndarray, np.ndarray] | None = None,
                     c: float | np.ndarray | None = None,
                     config: ControllerConfig | None = None, **overrides) -> ActionSpaceController:
-    """A controller for action space ``name`` (one of :data:`ACTION_SPACES`).
+    """A controller for action space ``name`` (one of :data:`CONTROLLER_SPACES`: the 13, or RMP).
 
     gains: (K, D) joint impedance gains, default libfranka's example gains.
     c: delta-space constant (scalar or per dimension), default per the module table.
@@ -331,4 +345,7 @@ def make_controller(name: str, policy_dt: float, safety: bool = False,
         changes["stiffness"], changes["damping"] = gains
     if c is not None:
         changes["c"] = c
+    if name == RMP_SPACE:
+        from controller_node.rmp_space import RMPController  # it subclasses the controller below
+        return RMPController(policy_dt, config.with_(**changes))
     return ActionSpaceController(name, policy_dt, config.with_(**changes))

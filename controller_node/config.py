@@ -49,6 +49,13 @@ class ControllerConfig:
     torque_rate_limit: the 1000 N m/s torque-rate limit (part of the safety layer).
     rate_limiter: "ruckig" (online filter, default) or "libfranka" (limitRate; needs ticks <= 2 ms
        and nearly feasible targets, see controller_node.safety).
+    rmp_*: the RMP space (controller_node.rmp_space, thesis chapter 7): action scale (rad per
+       unit action of the reactive displacement d_q), gains of the goal attractor (1/s^2, 1/s),
+       of the reactive RMP (1/s^2, 1/s), joint-limit damping (1/s), sigma (rad/s) and barrier
+       (0 = the thesis's zero potential, see controller_node.rmpflow.JointLimitRMP),
+       rmp_rate (Hz at which RMPflow is re-evaluated, its qdd held in between),
+       rmp_baseline (the goal attractor on: residual learning; off: vanilla learning),
+       rmp_goal (TCP goal, m; None: the TCP at reset until set_goal).
     """
     stiffness: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_STIFFNESS))
     damping: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_DAMPING))
@@ -66,6 +73,17 @@ class ControllerConfig:
     lowpass_cutoff: float = 5.0
     torque_rate_limit: bool = True
     rate_limiter: str = "ruckig"
+    rmp_action_scale: float = 0.5
+    rmp_goal_gain: float = 100.0
+    rmp_goal_damping: float = 30.0
+    rmp_reactive_gain: float = 20.0
+    rmp_reactive_damping: float = 3.0
+    rmp_limit_damping: float = 1.0
+    rmp_limit_sigma: float = 0.5
+    rmp_limit_barrier: float = 1e-3
+    rmp_baseline: bool = True
+    rmp_rate: float = 120.0
+    rmp_goal: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = panda_limits.N_JOINTS
@@ -100,6 +118,19 @@ class ControllerConfig:
             elif not np.all(np.isfinite(c)) or np.any(c <= 0):
                 raise ValueError(f"c must be positive, got {c.tolist()}")
             set_("c", c)
+        for name in ("rmp_action_scale", "rmp_goal_gain", "rmp_reactive_gain", "rmp_limit_sigma", "rmp_rate"):
+            value = float(getattr(self, name))
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be positive, got {value}")
+            set_(name, value)
+        for name in ("rmp_goal_damping", "rmp_reactive_damping", "rmp_limit_damping", "rmp_limit_barrier"):
+            value = float(getattr(self, name))
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be non-negative, got {value}")
+            set_(name, value)
+        set_("rmp_baseline", bool(self.rmp_baseline))
+        if self.rmp_goal is not None:
+            set_("rmp_goal", _vec(self.rmp_goal, 3, "rmp_goal"))
         set_("safety", bool(self.safety))
         if self.rate_limiter not in ("ruckig", "libfranka"):
             raise ValueError(f"rate_limiter must be 'ruckig' or 'libfranka', got {self.rate_limiter!r}")

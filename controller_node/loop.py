@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controller_node.action_spaces import ACTION_SPACES, ActionSpaceController, make_controller
+from controller_node.action_spaces import CONTROLLER_SPACES, ActionSpaceController, make_controller
 from controller_node.config import ControllerConfig
 from controller_node.metrics import StepMetrics
 from sim_bridge import panda_limits
@@ -38,8 +38,8 @@ class LoopSettings:
     config: ControllerConfig = field(default_factory=ControllerConfig)
 
     def __post_init__(self) -> None:
-        if self.action_space not in ACTION_SPACES:
-            raise ValueError(f"action_space {self.action_space!r} is not one of {', '.join(ACTION_SPACES)}")
+        if self.action_space not in CONTROLLER_SPACES:
+            raise ValueError(f"action_space {self.action_space!r} is not one of {', '.join(CONTROLLER_SPACES)}")
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
         for name in ("policy_rate", "control_rate", "action_timeout", "joint_state_timeout"):
