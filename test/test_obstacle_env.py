@@ -1,0 +1,96 @@
+"""The obstacle-avoidance env: Eq. 7.5 on hand-computed and scripted states, termination,
+success hold, observation layout and the 30 Hz camera latent."""
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from policy_node.obstacle.env import PandaObstacleEnv
+from policy_node.obstacle.latent import fresh_encoder
+from policy_node.obstacle.rewards import obstacle_reward
+
+ENCODER = fresh_encoder()
+
+
+def test_reward_terms_hand_computed():
+    tcp, goal = np.array([0.5, 0.1, 0.3]), np.array([0.5, 0.1, 0.6])  # 0.3 m apart
+    a = np.array([0.3, 0.0, 0.4, 0, 0, 0, 0])  # |a| = 0.5
+    r, t = obstacle_reward(tcp, goal, a, collided=False, at_goal=False)
+    assert t == pytest.approx({"collide": 0.0, "goal": 0.0, "dist": -1.6 * 0.3 + 0.75, "control": -0.025})
+    assert r == pytest.approx(0.27 - 0.025)
+    r, t = obstacle_reward(tcp, goal, a, collided=True, at_goal=False)
+    assert r == pytest.approx(-10 + 0.27 - 0.025)
+    r, _ = obstacle_reward(goal + [0.01, 0, 0], goal, np.zeros(7), collided=False, at_goal=True)
+    assert r == pytest.approx(5 - 0.016 + 0.75)
+
+
+def test_gymnasium_api():
+    env = PandaObstacleEnv(seed=0, encoder=ENCODER, max_episode_steps=10)
+    check_env(env, skip_render_check=True)
+    env.close()
+
+
+def _place_goal_at_tcp(env, offset=(0.0, 0.0, 0.0)):
+    goal = env.sim.tcp_position() + np.asarray(offset)
+    env.sim.episode.goal = goal.copy()
+    env.controller.set_goal(goal)
+    return goal
+
+
+def test_goal_reward_hold_and_success_on_a_scripted_state():
+    """VL tree, a = 0: the arm stays still; with the goal put 2 cm from the TCP every step pays
+    5 + r_dist, and the episode ends as a success after hold_steps steps."""
+    env = PandaObstacleEnv(seed=0, baseline=False, encoder=ENCODER, hold_steps=4)
+    env.reset(options={"episode_seed": 11})
+    _place_goal_at_tcp(env, (0.02, 0.0, 0.0))
+    for k in range(1, 5):
+        _, r, terminated, truncated, info = env.step(np.zeros(7))
+        assert r == pytest.approx(5 - 1.6 * info["distance"] + 0.75)
+        assert info["distance"] == pytest.approx(0.02, abs=2e-3)
+        assert terminated == (k == 4) and not truncated
+    assert info["is_success"] and not info["collision"]
+
+
+def test_time_limit_truncates_without_success():
+    env = PandaObstacleEnv(seed=0, baseline=False, encoder=ENCODER, max_episode_steps=3)
+    env.reset(options={"episode_seed": 3})
+    a = np.full(7, 0.2)
+    for k in range(3):
+        _, r, terminated, truncated, info = env.step(a)
+        assert r == pytest.approx(-1.6 * info["distance"] + 0.75 - 0.05 * np.linalg.norm(a))
+    assert truncated and not terminated and not info["is_success"]
+
+
+def test_collision_gives_minus_10_and_ends_the_episode():
+    """The baseline alone drives straight at the first obstacle, which lies on the start-goal line."""
+    env = PandaObstacleEnv(seed=0, baseline=True, encoder=ENCODER)
+    env.reset(options={"episode_seed": 5})
+    for _ in range(env.max_episode_steps):
+        _, r, terminated, truncated, info = env.step(np.zeros(7))
+        if terminated or truncated:
+            break
+    assert terminated and info["collision"] and not info["is_success"]
+    assert env.sim.in_collision_with_obstacle()
+    assert r == pytest.approx(-10 - 1.6 * info["distance"] + 0.75)
+
+
+def test_observation_layout_and_latent_at_30_hz():
+    env = PandaObstacleEnv(seed=0, encoder=ENCODER)
+    obs, _ = env.reset(options={"episode_seed": 2})
+    assert obs.shape == (39,) and env.obs_dim == 39
+    x = obs[14:17] / 2.0 + np.array([0.5, 0.0, 0.3])
+    assert np.allclose(x, env.sim.tcp_position(), atol=1e-4)
+    assert np.allclose(obs[20:36], env.latent) and np.allclose(obs[36:39] / 2 + [0.5, 0, 0.3], env.sim.goal, atol=1e-6)
+    latents = [env.latent]
+    for _ in range(4):
+        env.step(np.full(7, 0.5))
+        latents.append(env.latent)
+    # Rendered again after policy steps 2 and 4 (30 Hz), held after 1 and 3.
+    assert np.array_equal(latents[1], latents[0]) and np.array_equal(latents[3], latents[2])
+    assert not np.array_equal(latents[2], latents[1])
+
+
+def test_invalid_settings_are_rejected():
+    with pytest.raises(ValueError, match="camera_hz"):
+        PandaObstacleEnv(encoder=ENCODER, camera_hz=25)
+    with pytest.raises(ValueError):
+        PandaObstacleEnv(encoder=ENCODER, hold_steps=0)
