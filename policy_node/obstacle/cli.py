@@ -1,0 +1,67 @@
+"""Commands ``obstacle_train``, ``obstacle_eval`` and ``obstacle_report`` (thesis chapter 7)."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+RUNS = Path("runs/obstacle")
+
+
+def train_main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="obstacle_train", description="usage: train a TD3 obstacle-avoidance "
+                                "policy in the RMP action space (RPL: residual over the RMP baseline; VL: without it)")
+    p.add_argument("--mode", choices=("RPL", "VL"), default="RPL")
+    p.add_argument("--seeds", type=int, nargs="+", default=[0])
+    p.add_argument("--steps", type=int, default=20_000, help="environment steps per run (60 Hz policy steps)")
+    p.add_argument("--obstacles", type=int, choices=(1, 3), default=1)
+    p.add_argument("--encoder", default=None, help="beta-VAE checkpoint; 'fresh' = untrained; default: shipped")
+    p.add_argument("--out", type=Path, default=RUNS)
+    p.add_argument("--threads", type=int, default=1)
+    args = p.parse_args(argv)
+    from policy_node.obstacle.training import ObstacleTrainConfig, train
+    for seed in args.seeds:
+        config = ObstacleTrainConfig(mode=args.mode, seed=seed, total_steps=args.steps, n_obstacles=args.obstacles,
+                                     encoder_weights=args.encoder, threads=args.threads)
+        out = args.out / f"{args.mode}_o{args.obstacles}_s{seed}"
+        path = train(config, out, command=" ".join(["obstacle_train", *(argv if argv is not None else sys.argv[1:])]))
+        print(f"saved {path}")
+    return 0
+
+
+def eval_main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="obstacle_eval", description="usage: evaluate obstacle-avoidance "
+                                "policies (or the RMP baseline alone) on fixed held-out episodes")
+    p.add_argument("runs", type=Path, nargs="*", help="run folders with model.zip and train.json")
+    p.add_argument("--baseline", action="store_true", help="also evaluate the RMP baseline alone (a = 0)")
+    p.add_argument("--episodes", type=int, default=20)
+    p.add_argument("--obstacles", type=int, choices=(1, 3), default=1)
+    p.add_argument("--encoder", default=None)
+    p.add_argument("--json", type=Path, default=None)
+    args = p.parse_args(argv)
+    from policy_node.obstacle.evaluation import evaluate_baseline, evaluate_run
+    results = []
+    if args.baseline:
+        results.append(evaluate_baseline(args.episodes, args.obstacles, args.encoder))
+    for run in args.runs:
+        results.append(evaluate_run(run, args.episodes, args.obstacles, args.encoder))
+    for r in results:
+        print(json.dumps({k: v for k, v in r.items() if k != "episodes"}))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(results, indent=2) + "\n")
+    return 0
+
+
+def report_main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="obstacle_report", description="usage: training curves (PNG) and the "
+                                "results table (markdown) of obstacle-avoidance runs")
+    p.add_argument("runs", type=Path, nargs="+")
+    p.add_argument("--eval", type=Path, default=None, help="JSON written by obstacle_eval")
+    p.add_argument("--out", type=Path, default=Path("policy_node/obstacle/results"))
+    args = p.parse_args(argv)
+    from policy_node.obstacle.report import write_report
+    for path in write_report(args.runs, args.out, args.eval):
+        print(f"wrote {path}")
+    return 0

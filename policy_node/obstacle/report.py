@@ -1,0 +1,71 @@
+"""Training curves (success rate and average episode return over env steps, PNG) and the table."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from policy_node.obstacle.training import read_episodes
+
+WINDOW = 20  # episodes, the thesis's running-mean window
+THESIS = {"RPL": "84 ± 6", "VL": "39 ± 27"}
+
+
+def running_mean(x: np.ndarray, window: int = WINDOW) -> np.ndarray:
+    c = np.cumsum(np.insert(np.asarray(x, float), 0, 0.0))
+    n = np.minimum(np.arange(1, len(x) + 1), window)
+    return (c[1:] - c[np.maximum(np.arange(1, len(x) + 1) - window, 0)]) / n
+
+
+def write_report(runs: list[Path], out: Path, eval_json: Path | None = None) -> list[Path]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    fig, (ax_r, ax_s) = plt.subplots(1, 2, figsize=(11, 4))
+    rows = []
+    for run in runs:
+        ep = read_episodes(run)
+        record = json.loads((Path(run) / "train.json").read_text())
+        label = f"{record['config']['mode']} seed {record['config']['seed']}"
+        ax_r.plot(ep["timesteps"], running_mean(ep["return"]), label=label)
+        ax_s.plot(ep["timesteps"], 100 * running_mean(ep["success"]), label=label)
+        last = slice(-WINDOW, None)
+        rows.append({"run": Path(run).name, "mode": record["config"]["mode"], "steps": record["steps"],
+                     "episodes": len(ep["return"]), "train_success_last20": 100 * float(np.mean(ep["success"][last])),
+                     "train_collision_last20": 100 * float(np.mean(ep["collision"][last])),
+                     "train_return_last20": float(np.mean(ep["return"][last])),
+                     "wall_min": record["wall_time_s"] / 60})
+    for ax, title in ((ax_r, f"average episode return (running mean, {WINDOW} episodes)"),
+                      (ax_s, f"success rate % (running mean, {WINDOW} episodes)")):
+        ax.set_xlabel("environment steps (60 Hz)")
+        ax.set_title(title, fontsize=10)
+        ax.grid(alpha=0.3)
+        ax.legend()
+    fig.tight_layout()
+    png = out / "training_curves.png"
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+    evals = json.loads(eval_json.read_text()) if eval_json else []
+    by_name = {e["name"]: e for e in evals}
+    lines = ["| run | mode | env steps | train episodes | train success, last 20 (%) | train collisions, last 20 (%) "
+             "| eval success (%) | eval collisions (%) | eval near goal (%) | eval return | thesis success (%) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        e = by_name.get(r["run"], {})
+        fmt = lambda k: f"{e[k]:.0f}" if k in e else "-"  # noqa: E731
+        lines.append(f"| {r['run']} | {r['mode']} | {r['steps']} | {r['episodes']} | {r['train_success_last20']:.0f} "
+                     f"| {r['train_collision_last20']:.0f} | {fmt('success_rate')} | {fmt('collision_rate')} "
+                     f"| {fmt('near_goal_rate')} | {e.get('mean_return', float('nan')):.1f} | {THESIS[r['mode']]} |")
+    for e in evals:
+        if e["mode"] == "baseline":
+            lines.append(f"| {e['name']} | - | 0 | - | - | - | {e['success_rate']:.0f} | {e['collision_rate']:.0f} "
+                         f"| {e['near_goal_rate']:.0f} | {e['mean_return']:.1f} | - |")
+    table = out / "results.md"
+    table.write_text("\n".join(lines) + f"\n\nEvaluation: {evals[0]['episodes_n'] if evals else 0} held-out episodes "
+                     "per row, deterministic policy.\n")
+    (out / "results.json").write_text(json.dumps({"training": rows, "evaluation": [
+        {k: v for k, v in e.items() if k != "episodes"} for e in evals]}, indent=2) + "\n")
+    return [png, table, out / "results.json"]
