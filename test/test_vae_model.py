@@ -44,3 +44,14 @@ def test_checkpoint_round_trip_keeps_the_encoder_output(tmp_path):
     assert torch.allclose(m0, m1, atol=5e-3) and torch.allclose(v0, v1, atol=5e-2)
     assert extra["mean_image"].shape == (128, 128, 3)
     assert not loaded.training
+
+
+def test_untrained_decoder_starts_from_the_mean_image():
+    torch.manual_seed(0)
+    model = BetaVAE(VAEConfig(latent_dim=8))
+    mean_image = torch.randint(1, 255, (128, 128, 3), dtype=torch.uint8)
+    model.decoder.init_output_bias(mean_image)
+    model.eval()
+    with torch.no_grad():
+        out = torch.sigmoid(model.decoder(torch.randn(3, 8))) * 255
+    assert torch.allclose(out, mean_image.permute(2, 0, 1).float().expand(3, -1, -1, -1), atol=1e-3)

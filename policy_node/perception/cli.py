@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 import shlex
 import sys
 import time
@@ -30,6 +31,8 @@ def _threads(n: int) -> None:
 
 
 def collect_main(argv: list[str] | None = None) -> int:
+    # Headless machines: EGL unless the caller chose another MuJoCo GL backend (before mujoco loads).
+    os.environ.setdefault("MUJOCO_GL", "egl")
     from policy_node.perception.brownian import BrownianConfig
     from policy_node.perception.dataset import CollectionConfig
 
@@ -69,6 +72,10 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def _total_steps(manifest: dict | None) -> int:
+    return 0 if manifest is None else int(manifest.get("total_steps", manifest["training"]["steps"]))
+
+
 def train_main(argv: list[str] | None = None) -> int:
     from policy_node.perception.losses import CapacitySchedule
     from policy_node.perception.training import TrainConfig
@@ -87,6 +94,8 @@ def train_main(argv: list[str] | None = None) -> int:
     p.add_argument("--capacity-max", type=float, default=s.capacity_max, help="nats")
     p.add_argument("--anneal-steps", type=int, default=s.anneal_steps,
                    help="steps of capacity annealing; the rest optimise the plain ELBO")
+    p.add_argument("--init", type=Path, default=None,
+                   help="continue from these weights (and their manifest) instead of a fresh model")
     p.add_argument("--held-out", type=float, default=0.1, help="fraction of episodes held out")
     p.add_argument("--seed", type=int, default=t.seed)
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
@@ -114,7 +123,16 @@ def train_main(argv: list[str] | None = None) -> int:
     train_set, held_set = data.split(a.held_out, seed=a.seed)
     print(f"dataset {a.dataset}: {len(train_set)} training, {len(held_set)} held-out images")
     torch.manual_seed(a.seed)
-    model = BetaVAE(VAEConfig(latent_dim=a.latent_dim))
+    mean_image = torch.from_numpy(train_set.images.astype(np.float32).mean(0).round().astype(np.uint8))
+    previous = None
+    if a.init is not None:
+        from policy_node.perception.model import load_checkpoint
+        model, _ = load_checkpoint(a.init)
+        manifest_path = a.init.with_name(a.init.stem + "_manifest.json")
+        previous = json.loads(manifest_path.read_text()) if manifest_path.is_file() else None
+    else:
+        model = BetaVAE(VAEConfig(latent_dim=a.latent_dim))
+        model.decoder.init_output_bias(mean_image)
     out = a.out.with_suffix(".pt")
     out.parent.mkdir(parents=True, exist_ok=True)
     started = time.monotonic()
@@ -122,7 +140,6 @@ def train_main(argv: list[str] | None = None) -> int:
     seconds = time.monotonic() - started
     metrics = evaluate(model, held_set.images)
     baseline = mean_image_mse(train_set.images, held_set.images)
-    mean_image = torch.from_numpy(train_set.images.astype(np.float32).mean(0).round().astype(np.uint8))
     save_checkpoint(model, out, {"mean_image": mean_image})
     ranked = [int(i) for i in np.argsort(metrics.kl_per_dimension)[::-1]]
     sample = held_set.images[np.linspace(0, len(held_set) - 1, 8).astype(int)]
@@ -142,6 +159,11 @@ def train_main(argv: list[str] | None = None) -> int:
         "model": model.config.to_dict(), "training": config.to_dict(),
         "torch_threads": a.threads, "torch": torch.__version__,
         "training_seconds": round(seconds, 1),
+        "initialised_from": None if previous is None else {
+            "command": previous.get("command"), "training": previous.get("training"),
+            "training_seconds": previous.get("training_seconds"), "held_out": previous.get("held_out"),
+            "initialised_from": previous.get("initialised_from")},
+        "total_steps": a.steps + _total_steps(previous),
         "training_images_per_second": round(a.steps * min(a.batch_size, len(train_set)) / seconds, 1),
         "final_train_row": history[-1],
         "held_out": metrics.to_dict(), "held_out_mean_image_mse": baseline,

@@ -96,7 +96,7 @@ def plot_training_curves(history: list[dict], path: Path) -> Path:
     a.set_xlabel("step"), a.set_ylabel("nats per image"), a.set_yscale("log"), a.legend(fontsize=8)
     b.plot(steps, [h["kl"] for h in history], label="KL")
     b.plot(steps, [h["capacity"] for h in history], "--", label="capacity C (annealing phase)")
-    b.set_xlabel("step"), b.set_ylabel("nats"), b.legend(fontsize=8)
+    b.set_xlabel("step"), b.set_ylabel("nats"), b.set_yscale("log"), b.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

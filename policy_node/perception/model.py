@@ -74,13 +74,25 @@ class Decoder(nn.Module):
         for c_in, c_out in zip(reversed_channels, reversed_channels[1:]):
             layers += [nn.ConvTranspose2d(c_in, c_out, 4, stride=2, padding=1), nn.ReLU(inplace=True),
                        nn.BatchNorm2d(c_out)]
-        layers.append(nn.ConvTranspose2d(reversed_channels[-1], IMAGE_CHANNELS, 4, stride=2, padding=1))
-        self.deconv = nn.Sequential(*layers)
+        last = nn.ConvTranspose2d(reversed_channels[-1], IMAGE_CHANNELS, 4, stride=2, padding=1)
+        # Zero at start, so the untrained decoder outputs exactly output_bias.
+        nn.init.zeros_(last.weight), nn.init.zeros_(last.bias)
+        self.deconv = nn.Sequential(*layers, last)
+        # Per-pixel logit bias, set to the dataset's mean image before training: the static
+        # scene is then explained from step 0 and the steps go to the arm and the obstacles.
+        self.output_bias = nn.Parameter(torch.zeros(IMAGE_CHANNELS, config.image_size, config.image_size))
 
     def forward(self, z: torch.Tensor) -> torch.Tensor:
         """Latent (N, latent_dim) -> per-pixel Bernoulli logits (N, 3, H, W)."""
         c, s = self.config.channels[-1], self.config.feature_size
-        return self.deconv(self.project(z).view(-1, c, s, s))
+        return self.deconv(self.project(z).view(-1, c, s, s)) + self.output_bias
+
+    @torch.no_grad()
+    def init_output_bias(self, mean_image: torch.Tensor) -> None:
+        """mean_image: uint8 or [0, 1] float (H, W, 3)."""
+        p = mean_image.float() / (255.0 if mean_image.dtype == torch.uint8 else 1.0)
+        p = p.clamp(0.5 / 255, 1 - 0.5 / 255).permute(2, 0, 1)
+        self.output_bias.copy_(torch.log(p) - torch.log1p(-p))
 
 
 class BetaVAE(nn.Module):
