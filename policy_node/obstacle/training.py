@@ -52,6 +52,7 @@ class ObstacleTrainConfig:
     n_obstacles: int = 1
     encoder_weights: str | None = None  # None: the shipped weights if present, else fresh
     threads: int = 1
+    learning_starts: int = TD3_HYPERPARAMETERS["learning_starts"]
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -126,7 +127,8 @@ def train(config: ObstacleTrainConfig, out_dir: Path, command: str = "") -> Path
     model = PERTD3("MlpPolicy", env, seed=config.seed, verbose=0, device="cpu", action_noise=noise,
                    policy_kwargs=POLICY_KWARGS, replay_buffer_class=PrioritizedReplayBuffer,
                    replay_buffer_kwargs={"alpha": PER["alpha"], "beta0": PER["beta0"]},
-                   beta0=PER["beta0"], beta_steps=config.total_steps, **TD3_HYPERPARAMETERS)
+                   beta0=PER["beta0"], beta_steps=config.total_steps,
+                   **dict(TD3_HYPERPARAMETERS, learning_starts=config.learning_starts))
     model.set_logger(configure(str(out_dir), ["csv"]))
     start = time.time()
     model.learn(total_timesteps=config.total_steps, callback=_callbacks(out_dir, config, noise))

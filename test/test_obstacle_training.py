@@ -1,0 +1,55 @@
+"""Prioritized replay (sampling by priority, importance weights, priority updates) and a short
+real TD3 run of the obstacle training command with its outputs."""
+import json
+
+import numpy as np
+import pytest
+from gymnasium import spaces
+
+from policy_node.obstacle.per_td3 import PrioritizedReplayBuffer
+
+
+def _buffer(n=4):
+    buf = PrioritizedReplayBuffer(100, spaces.Box(-1, 1, (2,)), spaces.Box(-1, 1, (1,)), device="cpu",
+                                  alpha=1.0, beta0=1.0)
+    for i in range(n):
+        buf.add(np.full((1, 2), i, np.float32), np.zeros((1, 2), np.float32), np.zeros((1, 1), np.float32),
+                np.zeros(1), np.zeros(1), [{}])
+    return buf
+
+
+def test_prioritized_replay_samples_in_proportion_to_priority():
+    buf = _buffer()
+    assert np.allclose(buf.priorities[:4], 1.0)  # new transitions: the largest priority so far
+    buf.update_priorities(np.arange(4), np.array([1.0, 0.0, 0.0, 3.0]) - buf.eps)
+    np.random.seed(0)
+    counts = np.zeros(4)
+    for _ in range(200):
+        buf.sample(50)
+        counts += np.bincount(buf.last_indices, minlength=4)
+    p = counts / counts.sum()
+    expected = np.array([1.0, buf.eps, buf.eps, 3.0]) / (4 + 2 * buf.eps)
+    assert np.allclose(p, expected, atol=0.02)
+    # Importance weights (N P(i))^-beta / max: the rarest sample weighs 1, the most frequent least.
+    buf.sample(64)
+    w = buf.last_weights.numpy().ravel()
+    idx = buf.last_indices
+    assert w.max() == pytest.approx(1.0)
+    if (idx == 3).any() and (idx == 0).any():
+        assert w[idx == 3][0] == pytest.approx(w[idx == 0][0] / 3, rel=1e-5)
+    assert buf.max_priority == pytest.approx(3.0)
+
+
+def test_short_td3_run_writes_model_episodes_and_manifest(tmp_path):
+    from policy_node.obstacle.training import ObstacleTrainConfig, train
+    config = ObstacleTrainConfig(mode="VL", total_steps=150, learning_starts=100, encoder_weights="fresh")
+    path = train(config, tmp_path)
+    assert path.is_file()
+    record = json.loads((tmp_path / "train.json").read_text())
+    assert record["steps"] == 150 and record["baseline"] is False
+    assert record["encoder"]["weights"].startswith("fresh")
+    lines = (tmp_path / "episodes.csv").read_text().splitlines()
+    assert lines[0].startswith("timesteps,return,length,success,collision")
+    from policy_node.obstacle.per_td3 import PERTD3
+    model = PERTD3.load(path, device="cpu")
+    assert model.actor.mu[0].out_features == 100  # two hidden layers of 100
