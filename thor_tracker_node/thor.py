@@ -267,7 +267,7 @@ class LongTermMemory:
 @dataclass
 class ThorResult:
     box: np.ndarray  # (x, y, w, h) px
-    score: float  # base tracker's confidence of the chosen template, [0, 1]
+    score: float  # best LTM template's confidence (base tracker's normalized peak), [0, 1]
     memory: str  # "stm" or "ltm"
     stm_size: int
     ltm_size: int
@@ -342,7 +342,10 @@ class Thor:
             updated = self.ltm.update(cand, self.stm.gamma)
             self.ltm_updates += int(updated)
             self._kernels = None
-        return ThorResult(box=box, score=float(np.clip(r.peaks[use], 0.0, 1.0)), memory=memory,
+        # The confidence is the LTM's: its templates passed the lower bound, so they are the
+        # object; an STM template of a drifted box would happily score the background.
+        score = float(np.clip(r.peaks[n_st:].max(), 0.0, 1.0))
+        return ThorResult(box=box, score=score, memory=memory,
                           stm_size=len(self.stm), ltm_size=len(self.ltm),
                           gram_determinant=self.ltm.determinant, gamma=self.stm.gamma,
                           ltm_updated=updated)

@@ -1,0 +1,68 @@
+"""thor_tracker: THOR on the camera stream, publishing the tracked box and its table-plane position.
+
+Thin rclpy shell over :mod:`thor_tracker_node.tracking` (ROS free). Subscribes
+to /camera/image_raw (rgb8 or bgr8, any size), starts tracking from the
+``initial_box`` parameter (x, y, w, h in px; setting it again at run time
+restarts the track), and publishes per frame a ``msg_defs/TrackedObject`` on
+/tracker/object and, while the track holds, the box centre back-projected onto
+the plane z = ``plane_height`` (world frame) as ``geometry_msgs/PointStamped``
+on /tracker/object_position. A score below ``lost_threshold`` is published as
+``tracking: false`` with no box and no position.
+"""
+from __future__ import annotations
+
+import sys
+
+USAGE = """usage: thor_tracker [--help] [--ros-args --params-file thor_tracker.yaml]
+
+THOR object tracker node (thesis chapter 4).
+  subscribes  /camera/image_raw           sensor_msgs/Image (rgb8 or bgr8)
+  publishes   /tracker/object             msg_defs/TrackedObject
+              /tracker/object_position    geometry_msgs/PointStamped (world frame)
+parameters (see thor_tracker_node/config/thor_tracker.yaml for defaults and meaning):
+  initial_box [x, y, w, h] px, base_tracker siamfc|ncc, weights, use_thor,
+  lost_threshold, plane_height, camera, k_st, k_lt, lower_bound,
+  lower_bound_type static|dynamic|ensemble, iou_threshold, tukey_alpha,
+  masking, modulation, dilation
+"""
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    ros_args_at = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
+    if any(a in ("-h", "--help") for a in argv[:ros_args_at]):
+        print(USAGE)
+        return 0
+    if argv[:ros_args_at]:
+        print(f"thor_tracker: unknown arguments {argv[:ros_args_at]}\n{USAGE}", file=sys.stderr)
+        return 2
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.experimental import EventsExecutor
+
+    from thor_tracker_node.ros_node import ThorTrackerNode
+    rclpy.init(args=sys.argv if argv is None else ["thor_tracker", *argv])
+    try:
+        node = ThorTrackerNode()
+    except ValueError as err:  # invalid configuration: say why and stop
+        print(f"thor_tracker: invalid configuration: {err}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 1
+    executor = EventsExecutor()
+    executor.add_node(node)
+    try:
+        # EventsExecutor.spin() of these rclpy wheels delivers no subscription
+        # callbacks (measured); spin_once in a loop does, with the same latency.
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
