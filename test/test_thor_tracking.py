@@ -48,8 +48,6 @@ def test_thor_with_one_long_term_slot_and_no_stm_is_the_base_tracker(base_cls, m
 def test_thor_stays_on_the_occluded_box_and_estimates_its_table_position(occlusion_sequence):
     seq = occlusion_sequence
     core = TrackerCore(TrackerSettings(base_tracker="siamfc", lost_threshold=0.0))
-    cam = PinholeCamera(256, 256, seq.camera_focal, seq.camera_position, seq.camera_rotation)
-    core._camera = cam  # the sequence's camera is the scene camera; keep the rendered one
     core.start(seq.frames[0], seq.boxes[0])
     boxes, errors = [], []
     for i in range(1, len(seq)):
@@ -61,11 +59,12 @@ def test_thor_stays_on_the_occluded_box_and_estimates_its_table_position(occlusi
     assert np.mean(ious > 0.5) >= 0.8, f"IoU > 0.5 on only {np.mean(ious > 0.5):.0%} of frames"
     errors = np.array(errors)
     assert np.mean(errors < 0.02) >= 0.8, f"3-D error < 2 cm on only {np.mean(errors < 0.02):.0%}"
-    # The scene's camera model (from the MJCF, for the node) is the camera the frames came from.
-    from thor_tracker_node.tracking import scene_camera
-    ref = scene_camera(256, 256)
-    np.testing.assert_allclose(ref.position, cam.position)
-    np.testing.assert_allclose(ref.focal, cam.focal)
+    # The sim bridge's camera model (the node's back-projection) and the rendering camera of the
+    # ground truth agree, up to their half-pixel convention difference.
+    cam = PinholeCamera(256, 256, seq.camera_focal, seq.camera_position, seq.camera_rotation)
+    bridge = core.camera_for(256, 256)
+    points = seq.box_positions[::20]
+    np.testing.assert_allclose(bridge.project(points), cam.project(points) - 0.5, atol=1e-9)
 
 
 def test_otb_metrics_follow_the_got10k_definitions():

@@ -21,13 +21,12 @@ from thor_tracker_node import metrics
 from thor_tracker_node.sequences import KINDS, ROOT, Sequence, load_or_generate
 from thor_tracker_node.thor import Thor, ThorConfig
 
-# Defaults of the two bases: l differs because the inner-product spaces differ
-# (learned features vs correlation coefficients); chosen on seed 100, never on the test seeds.
+# Chosen on tuning seed 100 (a small grid over l and the IoU threshold), never on the
+# evaluation seeds: dynamic l = 0.5, ensemble l = 0.4, th_IoU = 0.8 for both bases.
 THOR_DEFAULTS = {
-    "SiamFC": {"dynamic": ThorConfig(lower_bound_type="dynamic", lower_bound=0.8),
-               "ensemble": ThorConfig(lower_bound_type="ensemble", lower_bound=0.6)},
-    "NCC": {"dynamic": ThorConfig(lower_bound_type="dynamic", lower_bound=0.8),
-            "ensemble": ThorConfig(lower_bound_type="ensemble", lower_bound=0.6)},
+    base: {"dynamic": ThorConfig(lower_bound_type="dynamic", lower_bound=0.5),
+           "ensemble": ThorConfig(lower_bound_type="ensemble", lower_bound=0.4)}
+    for base in ("SiamFC", "NCC")
 }
 
 

@@ -56,10 +56,10 @@ LOWER_BOUND_TYPES = ("static", "dynamic", "ensemble")
 
 @dataclass
 class ThorConfig:
-    """THOR's hyperparameters; defaults tuned on held-out rendered sequences (see README)."""
+    """THOR's hyperparameters; defaults chosen on tuning seed 100 of the rendered sequences (README)."""
     k_st: int = 3  # short-term slots; 0 disables the STM (ablation "no STM")
     k_lt: int = 5  # long-term slots including the base template
-    lower_bound: float = 0.8  # l
+    lower_bound: float = 0.5  # l
     lower_bound_type: str = "dynamic"  # static | dynamic | ensemble
     iou_threshold: float = 0.8  # ST-LT switch th_IoU
     tukey_alpha: float = 0.5  # taper fraction of the Tukey window

@@ -1,8 +1,12 @@
 """The tracker node's ROS-free core: configuration, THOR on a base tracker, lost-track logic, 3-D estimate.
 
-The camera model comes from the scene's MJCF (the camera is fixed in the
-world), evaluated for whatever image size arrives; the table plane height is
-the box's half height, so the back-projected box centre is the box centre.
+The back-projection uses the sim bridge's camera model
+(:func:`sim_bridge.camera.camera_model`: K and the OpenCV-frame pose of the
+scene camera, fixed in the world) for whatever image size arrives. Its pixel
+coordinates put pixel centres at integers; tracker boxes use OTB's continuous
+coordinates (pixel i covers [i, i + 1)), hence the half-pixel shift. The
+plane height is the box's half height, so the back-projected box centre is
+the box centre.
 """
 from __future__ import annotations
 
@@ -60,7 +64,7 @@ class TrackerSettings:
     camera: str = "scene"
     k_st: int = 3
     k_lt: int = 5
-    lower_bound: float = 0.8
+    lower_bound: float = 0.5
     lower_bound_type: str = "dynamic"
     iou_threshold: float = 0.8
     tukey_alpha: float = 0.5
@@ -115,12 +119,23 @@ class TrackerCore:
             self.base = NCCTracker()
         self.thor = Thor(self.base, settings.thor_config()) if settings.use_thor else None
         self.started = False
-        self._camera: PinholeCamera | None = None
+        self._camera = None
 
-    def camera_for(self, width: int, height: int) -> PinholeCamera:
+    def camera_for(self, width: int, height: int):  # -> sim_bridge.camera.CameraModel
         if self._camera is None or (self._camera.width, self._camera.height) != (width, height):
-            self._camera = scene_camera(width, height, self.settings.camera)
+            from sim_bridge.camera import camera_model
+            model, data = _scene()
+            self._camera = camera_model(model, data, width, height, self.settings.camera)
         return self._camera
+
+    def back_project(self, box: np.ndarray, width: int, height: int) -> np.ndarray | None:
+        """Box centre -> world point on the plane z = plane_height (None if the ray misses it)."""
+        cam = self.camera_for(width, height)
+        u, v = box_center(box) - 0.5  # continuous px -> pixel-centre px of CameraModel
+        ray = cam.rotation @ np.linalg.solve(cam.K, np.array([u, v, 1.0]))
+        if ray[2] >= 0:  # parallel to or away from the plane below the camera
+            return None
+        return cam.back_project_to_plane(np.array([u, v]), self.settings.plane_height)
 
     def start(self, image: np.ndarray, box: np.ndarray) -> None:
         box = np.asarray(box, float)
@@ -146,9 +161,7 @@ class TrackerCore:
         tracking = score >= self.settings.lost_threshold
         position = None
         if tracking:
-            cam = self.camera_for(image.shape[1], image.shape[0])
-            u, v = box_center(box)
-            position = cam.back_project_to_plane(u, v, self.settings.plane_height)
+            position = self.back_project(box, image.shape[1], image.shape[0])
         return Estimate(box=box if tracking else None, score=float(score), tracking=bool(tracking),
                         memory=stats[0], stm_size=stats[1], ltm_size=stats[2],
                         gram_determinant=float(stats[3]), gamma=float(stats[4]), position=position)

@@ -37,7 +37,7 @@ def main() -> None:
             plain = fps(TrackerSettings(base_tracker=base, use_thor=False, lost_threshold=0.0), seq)
             for bound in ("dynamic", "ensemble"):
                 thor = fps(TrackerSettings(base_tracker=base, lower_bound_type=bound,
-                                           lower_bound=0.8 if bound == "dynamic" else 0.6,
+                                           lower_bound=0.5 if bound == "dynamic" else 0.4,
                                            lost_threshold=0.0), seq)
                 print(f"{size:>5} {base:>7} {bound:>9} {plain:>9.1f} {thor:>9.1f} {thor / plain:>6.2f}")
 

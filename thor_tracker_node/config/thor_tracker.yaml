@@ -14,7 +14,7 @@ thor_tracker:
     # THOR (thesis chapter 4)
     k_st: 3                     # short-term slots (0: no STM)
     k_lt: 5                     # long-term slots, base template included
-    lower_bound: 0.8            # l of the lower bound
+    lower_bound: 0.5            # l of the lower bound (ensemble: 0.4 works better)
     lower_bound_type: dynamic   # static | dynamic (Eq. 4.3) | ensemble (Eq. 4.4)
     iou_threshold: 0.8          # ST-LT switch: below this IoU the LTM box wins, STM restarts
     tukey_alpha: 0.5            # Tukey mask taper before Gram computations
