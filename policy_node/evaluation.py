@@ -66,7 +66,7 @@ def summarize(results: list[EpisodeResult]) -> dict:
     return {
         "episodes": len(results),
         "success_rate": 100.0 * float(np.mean([r.success for r in results])),
-        "acc_cm_mean": float(np.mean(d)), "acc_cm_std": float(np.std(d)),
+        "acc_cm_mean": float(np.mean(d)), "acc_cm_std": float(np.std(d)), "acc_cm_median": float(np.median(d)),
         "ecv_pct_mean": float(np.mean(ecv)), "ecv_pct_std": float(np.std(ecv)),
         "nte_mean": float(np.nanmean(nte)) if np.any(np.isfinite(nte)) else float("nan"),
         "return_mean": float(np.mean(ret)),
@@ -101,12 +101,13 @@ def evaluate(model, task: str, action_space: str, profile: str = "nominal", cont
 def figures_line(s: dict) -> str:
     nte = "–" if not np.isfinite(s["nte_mean"]) else f"{s['nte_mean']:.4f}"
     return (f"| {s['action_space']} | {s['success_rate']:.0f} | {s['acc_cm_mean']:.2f} ± {s['acc_cm_std']:.2f} "
+            f"| {s['acc_cm_median']:.2f} "
             f"| {s['ecv_pct_mean']:.0f} ± {s['ecv_pct_std']:.0f} | {nte} | {s['episodes']} |")
 
 
 def markdown_table(summaries: list[dict], title: str) -> str:
     lines = [f"### {title}", "",
-             "| space | SR [%] | ACC [cm] | ECV [%] | NTE | episodes |", "|---|---|---|---|---|---|"]
+             "| space | SR [%] | ACC [cm] | ACC median [cm] | ECV [%] | NTE | episodes |", "|---|---|---|---|---|---|---|"]
     lines += [figures_line(s) for s in summaries]
     return "\n".join(lines) + "\n"
 

@@ -139,6 +139,7 @@ def run_study(task: str, spaces: list[str], seeds: list[int], steps: int, stages
             **{f"ER@{s}": _pm(list(ers_arr[:, i])) for i, s in enumerate(stage_steps)},
             "SR [%]": _pm([e["success_rate"] for e in evals]),
             "ACC [cm]": _pm([e["acc_cm_mean"] for e in evals], ".2f"),
+            "ACC median [cm]": _pm([e.get("acc_cm_median", float("nan")) for e in evals], ".2f"),
             "ECV [%]": _pm([e["ecv_pct_mean"] for e in evals]),
             "NTE": _pm([e["nte_mean"] for e in evals], ".3f"),
             "steps": "/".join(str(e.get("steps", "?")) for e in evals),
