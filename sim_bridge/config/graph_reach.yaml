@@ -1,0 +1,38 @@
+# The reach graph (./run.sh graph --profile reach): one section per node; sim time in lockstep.
+# The graph launcher adds use_sim_time: true to every node but sim_bridge (the /clock source)
+# and, with --seed/--sim-profile/--record, the run's seed, robot profile and bag path.
+sim_bridge:
+  ros__parameters:
+    task: reach
+    profile: nominal          # nominal | gap (--sim-profile)
+    seed: 0
+    mode: lockstep            # one 1 ms step per torque command: the graph runs on sim time
+    camera_rate: 0.0          # Hz of sim time; 0 = off
+    image_width: 128
+    image_height: 128
+    watchdog_period: 0.020
+    ground_truth_rate: 100.0
+    status_rate: 10.0
+    lockstep_resend_timeout: 0.010
+    lockstep_require_stamp: false  # the controller stamps commands with its own clock
+controller:
+  ros__parameters:
+    action_space: JV
+    mode: lockstep            # one tick per joint state (1 kHz of sim time)
+    policy_rate: 60.0
+    safety_layer: false
+    action_timeout: 0.1
+    joint_state_timeout: 0.02
+policy:
+  ros__parameters:
+    policy_path: ""           # "" = the shipped policy of task/action_space
+    task: reach
+    action_space: JV
+    object_source: tracker
+    rate_hz: 60.0
+    joint_state_timeout: 0.1
+    object_timeout: 0.25
+bag_recorder:
+  ros__parameters:
+    storage: mcap
+    flush_period: 1.0

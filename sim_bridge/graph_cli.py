@@ -1,0 +1,75 @@
+"""``graph``: start a profile's node graph (each node its own process) and watch it."""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from sim_bridge.graph_launcher import ON_EXIT_POLICIES
+from sim_bridge.graph_profiles import PROFILES, SIM_PROFILES
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="graph", description="Start a node graph: every node its own process, one params file, "
+        "prefixed logs kept under log/graph/<run>/. Ctrl-C stops it cleanly.",
+        epilog="profiles: " + "; ".join(f"{n}: {p.description}" for n, p in PROFILES.items()))
+    p.add_argument("--profile", choices=sorted(PROFILES), default="reach")
+    p.add_argument("--params", type=Path, default=None,
+                   help="ROS 2 params file with a section per node (default sim_bridge/config/graph_<profile>.yaml)")
+    p.add_argument("--on-exit", choices=ON_EXIT_POLICIES, default="stop",
+                   help="when a node dies: stop the graph, or restart that node")
+    p.add_argument("--max-restarts", type=int, default=3)
+    p.add_argument("--duration", type=float, default=None, help="wall seconds to run (default: until Ctrl-C)")
+    p.add_argument("--seed", type=int, default=None, help="first episode's seed (overrides the params file)")
+    p.add_argument("--sim-profile", choices=SIM_PROFILES, default=None, help="robot: nominal or gap")
+    p.add_argument("--record", type=Path, default=None, help="also run bag_recorder into this bag directory")
+    p.add_argument("--log-dir", type=Path, default=None, help="default log/graph/<profile>_<time>")
+    p.add_argument("--quiet", action="store_true", help="keep node output in the logs only")
+    return p
+
+
+def build_launcher(args: argparse.Namespace, echo=print):
+    """The launcher of a parsed command line (the merged params written into its log dir)."""
+    from sim_bridge.graph_launcher import GraphLauncher, NodeSpec
+    from sim_bridge.graph_profiles import (default_params_file, load_params, profile_by_name, run_params,
+                                           write_params)
+    profile = profile_by_name(args.profile)
+    params_file = args.params or default_params_file(profile.name)
+    log_dir = args.log_dir or ROOT / "log" / "graph" / f"{profile.name}_{time.strftime('%Y%m%d_%H%M%S')}"
+    params = run_params(profile, load_params(params_file), seed=args.seed, sim_profile=args.sim_profile,
+                        bag=args.record.resolve() if args.record else None)
+    merged = write_params(params, Path(log_dir) / "params.yaml")
+    exe_dir = executable_dir()
+    specs = [NodeSpec(name, [str(exe_dir / name)]) for name in params]
+    return GraphLauncher(specs, merged, log_dir, on_exit=args.on_exit, max_restarts=args.max_restarts,
+                         echo=echo)
+
+
+def executable_dir() -> Path:
+    """Where ``ros2 run panda_rl`` finds the executables (this checkout's colcon install)."""
+    path = ROOT / "install" / "panda_rl" / "lib" / "panda_rl"
+    if not path.is_dir():
+        raise FileNotFoundError(f"{path} is missing: run ./run.sh setup first")
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(sys.argv[1:] if argv is None else argv)
+    if args.max_restarts < 0:
+        print("graph: --max-restarts must be >= 0", file=sys.stderr)
+        return 2
+    try:
+        launcher = build_launcher(args, echo=None if args.quiet else print)
+    except (ValueError, FileNotFoundError) as e:
+        print(f"graph: {e}", file=sys.stderr)
+        return 2
+    print(f"[graph] {args.profile}: {', '.join(s.name for s in launcher.nodes)}; logs in {launcher.log_dir}")
+    return launcher.run(duration=args.duration)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,114 @@
+"""Graph profiles: which executables make up a graph, and the run-time parameters they need.
+
+A profile's static parameters live in ``sim_bridge/config/graph_<profile>.yaml``
+(a standard ROS 2 params file, one section per node name). What depends on
+the run (the seed, the robot profile, the tracker's first box, where the bag
+goes) is applied here and written into one merged params file per run, so
+every node of a run reads exactly one file and the file is kept with its logs.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+CONFIG_DIR = Path(__file__).resolve().parent / "config"
+
+
+@dataclass(frozen=True)
+class Profile:
+    name: str
+    nodes: tuple[str, ...]  # node names; each is also its executable's name
+    task: str
+    description: str
+
+
+PROFILES: dict[str, Profile] = {
+    "reach": Profile("reach", ("sim_bridge", "controller", "policy"), "reach",
+                     "reach a goal with the shipped JV policy; lockstep sim time"),
+    "push": Profile("push", ("sim_bridge", "controller", "policy", "thor_tracker"), "push",
+                    "push the box to the goal; the policy gets the box position from THOR"),
+}
+# The obstacle profile (beta-VAE + RMP space) waits for its shipped policy and node wiring.
+
+RECORDER = "bag_recorder"
+SIM_PROFILES = ("nominal", "gap")
+
+
+def default_params_file(profile: str) -> Path:
+    return CONFIG_DIR / f"graph_{profile}.yaml"
+
+
+def profile_by_name(name: str) -> Profile:
+    if name not in PROFILES:
+        raise ValueError(f"unknown profile {name!r}; choose one of {sorted(PROFILES)}")
+    return PROFILES[name]
+
+
+def load_params(path: Path) -> dict[str, Any]:
+    """A ROS 2 params file as {node: {param: value}}; ValueError naming what is wrong."""
+    data = yaml.safe_load(Path(path).read_text())
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: not a ROS 2 params file (expected node sections)")
+    out: dict[str, Any] = {}
+    for node, section in data.items():
+        if not isinstance(section, dict) or not isinstance(section.get("ros__parameters"), dict):
+            raise ValueError(f"{path}: section {node!r} needs a ros__parameters mapping")
+        out[node] = dict(section["ros__parameters"])
+    return out
+
+
+def tracker_initial_box(seed: int, sim_profile: str, width: int, height: int) -> list[float]:
+    """The box a detector would hand THOR in the first image of the push episode `seed`."""
+    from sim_bridge.simulation import PandaSim
+    from thor_tracker_node.tracking import initial_box_from_sim
+    sim = PandaSim("push", seed=seed, profile=sim_profile)
+    return [float(v) for v in initial_box_from_sim(sim, width, height)]
+
+
+def run_params(profile: Profile, base: dict[str, Any], seed: int | None = None,
+               sim_profile: str | None = None, bag: Path | None = None) -> dict[str, Any]:
+    """The merged parameters of one run: the profile's file plus what this run decides."""
+    missing = [n for n in profile.nodes if n not in base]
+    if missing:
+        raise ValueError(f"profile {profile.name}: the params file has no section for {missing}")
+    params = {node: dict(values) for node, values in base.items()}
+    sim = params["sim_bridge"]
+    if sim.get("task", profile.task) != profile.task:
+        raise ValueError(f"profile {profile.name} needs sim_bridge task {profile.task}, got {sim['task']}")
+    sim["task"] = profile.task
+    if sim.get("mode", "lockstep") != "lockstep" or params["controller"].get("mode") != "lockstep":
+        raise ValueError("the graph profiles run on lockstep sim time: sim_bridge and controller mode lockstep")
+    if seed is not None:
+        sim["seed"] = int(seed)
+    if sim_profile is not None:
+        if sim_profile not in SIM_PROFILES:
+            raise ValueError(f"sim profile must be one of {SIM_PROFILES}, got {sim_profile!r}")
+        sim["profile"] = sim_profile
+    if params["policy"].get("action_space") != params["controller"].get("action_space"):
+        raise ValueError("policy and controller must run the same action_space")
+    nodes = list(profile.nodes)
+    if "thor_tracker" in nodes:
+        tracker = params["thor_tracker"]
+        if not any(tracker.get("initial_box", [0.0] * 4)):
+            tracker["initial_box"] = tracker_initial_box(
+                int(sim.get("seed", 0)), sim.get("profile", "nominal"),
+                int(sim.get("image_width", 128)), int(sim.get("image_height", 128)))
+    if bag is not None:
+        params.setdefault(RECORDER, {})["output"] = str(bag)
+        nodes.append(RECORDER)
+    for node in nodes:
+        # Every node of a lockstep graph runs on the simulator's /clock; the recorder
+        # keeps wall receive times so that its 1 s flush is a wall-clock second.
+        if node not in ("sim_bridge", RECORDER):
+            params.setdefault(node, {})["use_sim_time"] = True
+    return {node: params[node] for node in nodes}
+
+
+def write_params(params: dict[str, Any], path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump({n: {"ros__parameters": v} for n, v in params.items()},
+                                   sort_keys=False))
+    return path
