@@ -4,7 +4,7 @@ import pytest
 import torch
 
 from thor_tracker_node.base_trackers import NCCTracker, SiamFCTracker
-from thor_tracker_node.geometry import PinholeCamera, box_center, iou
+from thor_tracker_node.geometry import PinholeCamera, iou
 from thor_tracker_node.metrics import auc, precision, precision_curve, success_curve
 from thor_tracker_node.sequences import generate
 from thor_tracker_node.thor import Thor, ThorConfig
