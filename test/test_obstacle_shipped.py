@@ -1,0 +1,35 @@
+"""The shipped RPL obstacle policy: its files match the manifest, and a held-out evaluation
+episode replays to the return the manifest reports (same env, encoder and policy)."""
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+SHIPPED = Path(__file__).resolve().parents[1] / "policy_node" / "obstacle" / "policies" / "RPL"
+
+
+def test_manifest_matches_the_shipped_files():
+    man = json.loads((SHIPPED / "manifest.json").read_text())
+    for key, name in (("policy_sha256", man["policy"]),):
+        assert hashlib.sha256((SHIPPED / name).read_bytes()).hexdigest() == man[key]
+    assert hashlib.sha256((SHIPPED / man["encoder"]["weights"]).read_bytes()).hexdigest() == man["encoder"]["sha256"]
+    assert man["mode"] == "RPL" and man["action_space"] == "RMP"
+
+
+def test_shipped_policy_replays_its_first_evaluation_episode():
+    from policy_node.obstacle.env import PandaObstacleEnv
+    from policy_node.obstacle.evaluation import run_episodes
+    from policy_node.obstacle.per_td3 import PERTD3
+    man = json.loads((SHIPPED / "manifest.json").read_text())
+    env = PandaObstacleEnv(baseline=True, seed=0, encoder_weights=str(SHIPPED / man["encoder"]["weights"]))
+    assert env.obs_dim == man["env"]["observation_dim"]
+    model = PERTD3.load(SHIPPED / man["policy"], device="cpu")
+    result = run_episodes(env, lambda obs: model.predict(obs, deterministic=True)[0], 1)
+    recorded = man["evaluation_episodes"][0]
+    episode = result["episodes"][0]
+    assert episode["seed"] == recorded["seed"] and episode["length"] == recorded["length"]
+    assert episode["return"] == pytest.approx(recorded["return"], abs=1e-3)
+    assert episode["collision"] == recorded["collision"] and episode["success"] == recorded["success"]
+    assert np.isfinite(episode["final_distance"])
