@@ -56,13 +56,13 @@ def test_capacity_phase_is_reconstruction_plus_gamma_times_kl_distance_to_capaci
 
 
 def test_schedule_ramps_capacity_linearly_and_ends_on_the_true_elbo():
-    s = CapacitySchedule(gamma=100.0, capacity_max=25.0, anneal_steps=700)
+    s = CapacitySchedule(gamma=100.0, capacity_max=25.0, anneal_steps=400)
     assert s.capacity(0) == 0.0
-    assert s.capacity(350) == pytest.approx(12.5)
-    assert s.capacity(699) < 25.0
-    assert s.capacity(700) == 25.0 and s.capacity(10_000) == 25.0
-    assert not s.is_elbo_phase(699)
-    assert all(s.is_elbo_phase(k) for k in (700, 701, 10_000))
+    assert s.capacity(200) == pytest.approx(12.5)
+    assert s.capacity(399) < 25.0
+    assert s.capacity(400) == 25.0 and s.capacity(10_000) == 25.0
+    assert not s.is_elbo_phase(399)
+    assert all(s.is_elbo_phase(k) for k in (400, 401, 10_000))
 
 
 def test_gradient_of_the_capacity_term_pushes_kl_towards_the_capacity():

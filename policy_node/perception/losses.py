@@ -34,7 +34,7 @@ class CapacitySchedule:
     """Burgess et al.'s controlled capacity increase, then the plain ELBO."""
     gamma: float = 100.0
     capacity_max: float = 25.0  # nats
-    anneal_steps: int = 700
+    anneal_steps: int = 400
 
     def __post_init__(self) -> None:
         if self.gamma <= 0 or self.capacity_max < 0 or self.anneal_steps < 0:

@@ -17,7 +17,7 @@ from policy_node.perception.model import BetaVAE, images_to_tensor
 
 @dataclass(frozen=True)
 class TrainConfig:
-    steps: int = 1000
+    steps: int = 640
     batch_size: int = 128
     learning_rate: float = 1e-3
     seed: int = 0
