@@ -6,7 +6,7 @@ PYTHON_PACKAGES = ("sim_bridge", "controller_node", "policy_node", "thor_tracker
 
 # An executable is listed here only once it does real work.
 EXECUTABLES = {
-    "model_check": "sim_bridge.model_check:main", "graph": "sim_bridge.graph_cli:main",
+    "model_check": "sim_bridge.model_check:main", "graph": "sim_bridge.graph_cli:main", "graph_demo": "sim_bridge.demo:main",
     "sim_bridge": "sim_bridge.node:main",
     "controller": "controller_node.node:main",
     "bag_recorder": "bags.recorder:main", "bag_replay": "bags.replay:main", "bag_metrics": "bags.metrics_cli:main",

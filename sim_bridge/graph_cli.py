@@ -27,6 +27,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=None, help="first episode's seed (overrides the params file)")
     p.add_argument("--sim-profile", choices=SIM_PROFILES, default=None, help="robot: nominal or gap")
     p.add_argument("--record", type=Path, default=None, help="also run bag_recorder into this bag directory")
+    p.add_argument("--without", nargs="*", default=[], metavar="NODE",
+                   help="leave these nodes of the profile out (e.g. policy, to drive the graph yourself)")
     p.add_argument("--log-dir", type=Path, default=None, help="default log/graph/<profile>_<time>")
     p.add_argument("--quiet", action="store_true", help="keep node output in the logs only")
     return p
@@ -41,7 +43,8 @@ def build_launcher(args: argparse.Namespace, echo=print):
     params_file = args.params or default_params_file(profile.name)
     log_dir = args.log_dir or ROOT / "log" / "graph" / f"{profile.name}_{time.strftime('%Y%m%d_%H%M%S')}"
     params = run_params(profile, load_params(params_file), seed=args.seed, sim_profile=args.sim_profile,
-                        bag=args.record.resolve() if args.record else None)
+                        bag=args.record.resolve() if args.record else None,
+                        without=tuple(getattr(args, "without", ()) or ()))
     merged = write_params(params, Path(log_dir) / "params.yaml")
     exe_dir = executable_dir()
     specs = [NodeSpec(name, [str(exe_dir / name)]) for name in params]

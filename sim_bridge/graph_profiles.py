@@ -69,8 +69,15 @@ def tracker_initial_box(seed: int, sim_profile: str, width: int, height: int) ->
 
 
 def run_params(profile: Profile, base: dict[str, Any], seed: int | None = None,
-               sim_profile: str | None = None, bag: Path | None = None) -> dict[str, Any]:
-    """The merged parameters of one run: the profile's file plus what this run decides."""
+               sim_profile: str | None = None, bag: Path | None = None,
+               without: tuple[str, ...] = ()) -> dict[str, Any]:
+    """The merged parameters of one run: the profile's file plus what this run decides.
+
+    ``without`` leaves nodes out (e.g. the policy, to exercise the rest of the graph alone).
+    """
+    unknown = [n for n in without if n not in profile.nodes]
+    if unknown or "sim_bridge" in without:
+        raise ValueError(f"cannot leave out {unknown or ['sim_bridge']} of profile {profile.name}")
     missing = [n for n in profile.nodes if n not in base]
     if missing:
         raise ValueError(f"profile {profile.name}: the params file has no section for {missing}")
@@ -79,17 +86,20 @@ def run_params(profile: Profile, base: dict[str, Any], seed: int | None = None,
     if sim.get("task", profile.task) != profile.task:
         raise ValueError(f"profile {profile.name} needs sim_bridge task {profile.task}, got {sim['task']}")
     sim["task"] = profile.task
-    if sim.get("mode", "lockstep") != "lockstep" or params["controller"].get("mode") != "lockstep":
-        raise ValueError("the graph profiles run on lockstep sim time: sim_bridge and controller mode lockstep")
+    modes = (sim.get("mode", "lockstep"), params["controller"].get("mode", "realtime"))
+    if modes[0] != modes[1]:
+        # A lockstep sim waits for commands a realtime controller sends on its own timer, and vice versa.
+        raise ValueError(f"sim_bridge and controller must run the same mode, got {modes[0]} and {modes[1]}")
     if seed is not None:
         sim["seed"] = int(seed)
     if sim_profile is not None:
         if sim_profile not in SIM_PROFILES:
             raise ValueError(f"sim profile must be one of {SIM_PROFILES}, got {sim_profile!r}")
         sim["profile"] = sim_profile
-    if params["policy"].get("action_space") != params["controller"].get("action_space"):
+    if "policy" not in without and "controller" not in without and \
+            params["policy"].get("action_space") != params["controller"].get("action_space"):
         raise ValueError("policy and controller must run the same action_space")
-    nodes = list(profile.nodes)
+    nodes = [n for n in profile.nodes if n not in without]
     if "thor_tracker" in nodes:
         tracker = params["thor_tracker"]
         if not any(tracker.get("initial_box", [0.0] * 4)):

@@ -1,0 +1,187 @@
+"""The main job (``./run.sh demo``): the push graph on the ``gap`` robot, recorded and evaluated.
+
+Runs the push profile (THOR in the loop) with the 1 kHz lockstep controller and its safety layer on
+the ``gap`` robot for one episode, records it with bag_recorder, computes SR, ACC, ECV, NTE and OTE
+from the bag (bags.metrics: the actions replayed open loop in the nominal sim) and the loop timing,
+prints a summary and writes a PNG of the end-effector and box paths and of the recorded against
+the replayed joint trajectories.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+EPISODE_S = 400 / 60.0  # the push episode of training: 400 policy steps at 60 Hz
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="graph_demo", description=__doc__.split("\n")[0])
+    p.add_argument("--seed", type=int, default=0, help="push episode seed (box pose, mass, friction, goal)")
+    p.add_argument("--policy", type=Path, default=None, help="model.zip (default: the shipped push JV policy)")
+    p.add_argument("--out", type=Path, default=ROOT / "runs" / "demo", help="bag, logs, summary and PNG go here")
+    p.add_argument("--episode", type=float, default=EPISODE_S, help="s of simulated time after the first action")
+    p.add_argument("--timeout", type=float, default=600.0, help="wall seconds before giving up")
+    return p
+
+
+def _run_graph(args, out: Path, bag: Path) -> None:
+    import rclpy
+    from rclpy.node import Node
+    from tqdm import tqdm
+
+    from msg_defs.msg import PolicyAction
+    from rosgraph_msgs.msg import Clock
+    from sim_bridge import topics
+    from sim_bridge.graph_cli import build_launcher
+    from sim_bridge.graph_profiles import default_params_file, load_params, write_params
+
+    params = load_params(default_params_file("push"))
+    params["controller"]["safety_layer"] = True
+    if args.policy is not None:
+        params["policy"]["policy_path"] = str(args.policy.resolve())
+    params_file = write_params(params, out / "graph_push.yaml")
+    launcher = build_launcher(argparse.Namespace(
+        profile="push", params=params_file, on_exit="stop", max_restarts=0, seed=args.seed,
+        sim_profile="gap", record=bag, log_dir=out / "log", without=()), echo=None)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = Node("graph_demo_progress", context=context)
+    state = {"now": 0.0, "first_action": None}
+    node.create_subscription(Clock, topics.CLOCK_TOPIC.name,
+                             lambda m: state.update(now=m.clock.sec + m.clock.nanosec * 1e-9),
+                             topics.qos_for(topics.CLOCK_TOPIC))
+    node.create_subscription(
+        PolicyAction, topics.POLICY_ACTION.name,
+        lambda m: state["first_action"] is None and state.update(
+            first_action=m.header.stamp.sec + m.header.stamp.nanosec * 1e-9),
+        topics.qos_for(topics.POLICY_ACTION))
+    deadline = time.monotonic() + args.timeout
+    launcher.start()
+    try:
+        with tqdm(total=round(args.episode, 2), unit="s sim", desc="push episode", dynamic_ncols=True) as bar:
+            bar.set_postfix_str("starting the graph")
+            while time.monotonic() < deadline:
+                _spin(node, context)
+                if not launcher.poll():
+                    raise RuntimeError(f"a node died: {launcher.exit_codes}; logs in {launcher.log_dir}")
+                if state["first_action"] is not None:
+                    done = min(args.episode, state["now"] - state["first_action"])
+                    bar.set_postfix_str(f"sim time {state['now']:.2f} s")
+                    bar.n = round(max(done, 0.0), 2)
+                    bar.refresh()
+                    if done >= args.episode:
+                        break
+            else:
+                raise RuntimeError(f"the episode did not finish in {args.timeout:.0f} s; logs in {launcher.log_dir}")
+        time.sleep(1.5)  # let the recorder take in the last messages before it is stopped
+    finally:
+        launcher.shutdown()
+        node.destroy_node()
+        context.try_shutdown()
+
+
+def _spin(node, context) -> None:
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    if not hasattr(_spin, "executor"):
+        _spin.executor = SingleThreadedExecutor(context=context)
+        _spin.executor.add_node(node)
+    _spin.executor.spin_once(timeout_sec=0.1)
+
+
+def evaluate(bag: Path, seed: int, out: Path) -> dict:
+    """bags.metrics on the recorded episode, loop timing, and the PNG."""
+    import numpy as np
+
+    from bags.metrics import replay_open_loop, evaluate_episode
+    from bags.reader import BagReader
+    from sim_bridge import topics
+
+    with BagReader(bag) as reader:
+        episode = reader.episodes()[-1]
+        report = evaluate_episode(episode, "JV", replay_profile="nominal", task="push", seed=seed, bag=str(bag))
+        q_replay = replay_open_loop(episode, "JV", "push", seed, "nominal", 1 / 60, True)
+        c = episode.controller
+        js = episode.joint_states
+    wall = js.bag_t[-1] - js.bag_t[0]
+    timing = {"real_time_factor": float((js.t[-1] - js.t[0]) / wall) if wall > 0 else None,
+              "controller_period_ms_p50": float(np.median(c.loop_period) * 1e3),
+              "controller_period_ms_p99": float(np.percentile(c.loop_period, 99) * 1e3),
+              "controller_compute_ms_p50": float(np.median(c.compute_time) * 1e3),
+              "controller_compute_ms_p99": float(np.percentile(c.compute_time, 99) * 1e3)}
+    png = out / "demo.png"
+    _plot(episode, q_replay, png)
+    return {"bag": str(bag), "seed": seed, "success": report.success, "acc_cm": report.acc_cm,
+            "ecv_pct": 100 * report.ecv, "nte": report.nte, "ote_rad": report.ote_rad, "ote_cm": report.ote_cm,
+            "policy_steps": report.policy_steps, "timing": timing, "notes": report.notes, "plot": str(png)}
+
+
+def _plot(episode, q_replay, png: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    js = episode.joint_states
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5))
+    ax = axes[0]
+    if episode.ee is not None and len(episode.ee):
+        ax.plot(episode.ee.xyz[:, 0], episode.ee.xyz[:, 1], label="end effector")
+    if episode.box is not None and len(episode.box):
+        ax.plot(episode.box.xyz[:, 0], episode.box.xyz[:, 1], label="box")
+        ax.plot(*episode.box.xyz[0, :2], "ks", label="box start")
+    if episode.goal is not None:
+        ax.plot(episode.goal[0], episode.goal[1], "r*", markersize=14, label="goal")
+    ax.set(xlabel="x [m]", ylabel="y [m]", title="paths on the table (ground truth, top view)")
+    ax.axis("equal")
+    ax.legend()
+    ax = axes[1]
+    t = js.t - js.t[0]
+    k = np.clip(np.round(t / 1e-3).astype(int), 0, len(q_replay) - 1)
+    for j in range(7):
+        line, = ax.plot(t, js.q[:, j], lw=1.2, label=f"q{j + 1}")
+        ax.plot(t, q_replay[k, j], "--", lw=1.0, color=line.get_color())
+    ax.set(xlabel="t [s]", ylabel="joint position [rad]",
+           title="recorded on gap (solid) vs actions replayed in nominal (dashed)")
+    ax.legend(ncol=4, fontsize=8)
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+
+
+def summary_text(r: dict) -> str:
+    t = r["timing"]
+    rtf = "n/a" if t["real_time_factor"] is None else f"{t['real_time_factor']:.2f}"
+    return "\n".join([
+        f"push on gap, seed {r['seed']}, safety layer on, {r['policy_steps']} policy steps",
+        f"  SR {100 * r['success']:.0f} %   ACC {r['acc_cm']:.2f} cm   ECV {r['ecv_pct']:.1f} %   "
+        f"NTE {r['nte']:.4f}   OTE {r['ote_rad']:.4f} rad / {r['ote_cm']:.2f} cm",
+        f"  loop: real-time factor {rtf} (lockstep), controller period p50 {t['controller_period_ms_p50']:.2f} ms "
+        f"p99 {t['controller_period_ms_p99']:.2f} ms (wall), compute p50 {t['controller_compute_ms_p50']:.2f} ms "
+        f"p99 {t['controller_compute_ms_p99']:.2f} ms",
+        f"  bag {r['bag']}", f"  plot {r['plot']}"] + [f"  note: {n}" for n in r["notes"]])
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(sys.argv[1:] if argv is None else argv)
+    out = args.out.resolve() / time.strftime("%Y%m%d_%H%M%S")
+    out.mkdir(parents=True, exist_ok=True)
+    bag = out / "bag"
+    try:
+        _run_graph(args, out, bag)
+        print("evaluating the bag (replaying the actions in the nominal sim) ...", flush=True)
+        result = evaluate(bag, args.seed, out)
+    except (RuntimeError, ValueError, FileNotFoundError) as e:
+        print(f"graph_demo: {e}", file=sys.stderr)
+        return 1
+    (out / "summary.json").write_text(json.dumps(result, indent=2) + "\n")
+    print(summary_text(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

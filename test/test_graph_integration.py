@@ -1,0 +1,84 @@
+"""Topic-level integration: the reach and push graphs as real processes over DDS, on lockstep sim time."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim_bridge import topics
+from test_graph_support import Observer, policy_path, running_graph, sim_rate, stamp
+
+# Seed 2's goal is reached (1.0 cm) by the reach JV policy in the ROS-free evaluation
+# (PandaEnv reach, nominal, episode_seed 2); the episode is 200 policy steps = 3.33 s.
+REACH_SEED = 2
+EPISODE = 200 / 60.0
+PUSH_SEED = 0
+
+
+def _types(observer: Observer) -> dict[str, str]:
+    return {name: types[0] for name, types in observer.node.get_topic_names_and_types()}
+
+
+def test_reach_graph_topics_rates_and_a_successful_episode(tmp_path):
+    overrides = {"sim_bridge": {"camera_rate": 30.0}, "policy": {"policy_path": str(policy_path("reach"))}}
+    watched = [topics.JOINT_STATES, topics.POLICY_ACTION, topics.CAMERA_IMAGE, topics.GOAL,
+               topics.GT_EE_POSE, topics.CONTROLLER_STATE]
+    observer = Observer(watched)
+    try:
+        with running_graph(tmp_path, "reach", overrides, seed=REACH_SEED) as launcher:
+            assert observer.wait_for(topics.POLICY_ACTION, 1, timeout=90), "no action within 90 s"
+            first_action = stamp(observer.get(topics.POLICY_ACTION)[0][2])
+            end = first_action + EPISODE
+            assert observer.wait_sim(end + 0.05, timeout=120), f"sim time stuck at {observer.now():.3f} s"
+            assert set(launcher.running) == {"sim_bridge", "controller", "policy"}, launcher.exit_codes
+            found = _types(observer)
+    finally:
+        observer.close()
+    for topic in (topics.JOINT_STATES, topics.TORQUE_COMMAND, topics.CAMERA_IMAGE, topics.CAMERA_INFO,
+                  topics.CLOCK_TOPIC, topics.BRIDGE_STATUS, topics.GOAL, topics.POLICY_ACTION,
+                  topics.CONTROLLER_STATE, topics.GT_EE_POSE):
+        assert found.get(topic.name) == topic.type, f"{topic.name}: {found.get(topic.name)}"
+    # Rates against simulated time, over the episode (lockstep may run slower than real time).
+    t0, t1 = first_action + 0.5, end
+    rates = {t.name: sim_rate(observer.get(t), t0, t1)
+             for t in (topics.JOINT_STATES, topics.POLICY_ACTION, topics.CAMERA_IMAGE)}
+    actions = [m for _, _, m in observer.get(topics.POLICY_ACTION)]
+    goal = observer.get(topics.GOAL)[-1][2].point
+    ee = [(stamp(m), m.pose.position) for _, _, m in observer.get(topics.GT_EE_POSE)]
+    final = min(ee, key=lambda e: abs(e[0] - end))[1]
+    distance = np.linalg.norm([final.x - goal.x, final.y - goal.y, final.z - goal.z])
+    print(f"rates per second of sim time: {rates}; final TCP-goal distance {distance * 100:.2f} cm")
+    assert all(m.action_space == "JV" and len(m.data) == 7 for m in actions)
+    assert distance < 0.05, f"TCP {distance * 100:.1f} cm from the goal after one episode"
+    assert rates[topics.JOINT_STATES.name] == pytest.approx(1000.0, rel=0.1)
+    assert rates[topics.CAMERA_IMAGE.name] == pytest.approx(30.0, rel=0.15)
+    assert rates[topics.POLICY_ACTION.name] == pytest.approx(60.0, rel=0.15)
+
+
+def test_push_graph_runs_the_tracker_in_the_loop(tmp_path):
+    overrides = {"policy": {"policy_path": str(policy_path("push")), "object_source": "tracker"}}
+    watched = [topics.CAMERA_IMAGE, topics.TRACKED_OBJECT, topics.OBJECT_POSITION, topics.POLICY_ACTION,
+               topics.GT_OBJECT_POSE]
+    observer = Observer(watched)
+    try:
+        with running_graph(tmp_path, "push", overrides, seed=PUSH_SEED) as launcher:
+            assert observer.wait_for(topics.POLICY_ACTION, 1, timeout=120), "no action within 120 s"
+            first_action = stamp(observer.get(topics.POLICY_ACTION)[0][2])
+            assert observer.wait_sim(first_action + 2.0, timeout=120), f"sim time at {observer.now():.3f} s"
+            assert set(launcher.running) == {"sim_bridge", "controller", "policy", "thor_tracker"}
+            found = _types(observer)
+    finally:
+        observer.close()
+    for topic in (topics.TRACKED_OBJECT, topics.OBJECT_POSITION, topics.GT_OBJECT_POSE):
+        assert found.get(topic.name) == topic.type
+    t0, t1 = first_action + 0.3, first_action + 2.0
+    assert sim_rate(observer.get(topics.CAMERA_IMAGE), t0, t1) == pytest.approx(30.0, rel=0.15)
+    assert sim_rate(observer.get(topics.OBJECT_POSITION), t0, t1) == pytest.approx(30.0, rel=0.2)
+    assert sim_rate(observer.get(topics.POLICY_ACTION), t0, t1) == pytest.approx(60.0, rel=0.15)
+    # The tracker follows the box: its table-plane position against the ground truth.
+    truth = [(stamp(m), m.pose.position) for _, _, m in observer.get(topics.GT_OBJECT_POSE)]
+    errors = []
+    for _, _, m in observer.get(topics.OBJECT_POSITION):
+        t = stamp(m)
+        p = min(truth, key=lambda e: abs(e[0] - t))[1]
+        errors.append(np.hypot(m.point.x - p.x, m.point.y - p.y))
+    assert np.median(errors) < 0.02, f"tracker median error {np.median(errors) * 100:.1f} cm"

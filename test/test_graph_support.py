@@ -1,0 +1,131 @@
+"""Helpers of the graph tests (no tests here): a running graph and an rclpy observer of it."""
+from __future__ import annotations
+
+import argparse
+import os
+import threading
+import time
+from collections import defaultdict
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator
+
+import pytest
+
+from policy_node.policy_store import POLICY_ROOT, policy_dir
+from sim_bridge import topics
+from sim_bridge.graph_cli import build_launcher
+
+# To run these tests against a policy that is not shipped yet, point this at a policy tree.
+POLICY_ROOT_ENV = "PANDA_RL_GRAPH_POLICY_ROOT"
+
+
+def policy_path(task: str) -> Path:
+    """The JV policy the graph runs; the test is skipped while none is shipped."""
+    root = Path(os.environ.get(POLICY_ROOT_ENV, POLICY_ROOT))
+    path = policy_dir(task, "JV", root) / "model.zip"
+    if not path.is_file():
+        pytest.skip(f"no shipped {task} JV policy at {path}")
+    return path
+
+
+def graph_params(tmp_path: Path, profile: str, overrides: dict[str, dict]) -> Path:
+    """The profile's params file with some parameters changed."""
+    from sim_bridge.graph_profiles import default_params_file, load_params, write_params
+    params = load_params(default_params_file(profile))
+    for node, values in overrides.items():
+        params.setdefault(node, {}).update(values)
+    return write_params(params, tmp_path / f"graph_{profile}.yaml")
+
+
+@contextmanager
+def running_graph(tmp_path: Path, profile: str, overrides: dict[str, dict], seed: int = 0,
+                  sim_profile: str | None = None, record: Path | None = None,
+                  without: tuple[str, ...] = ()) -> Iterator:
+    args = argparse.Namespace(profile=profile, params=graph_params(tmp_path, profile, overrides),
+                              on_exit="stop", max_restarts=0, seed=seed, sim_profile=sim_profile,
+                              record=record, log_dir=tmp_path / "log", without=without)
+    launcher = build_launcher(args, echo=None)
+    launcher.start()
+    try:
+        yield launcher
+    finally:
+        launcher.shutdown()
+
+
+class Observer:
+    """Subscribes graph topics in this process; keeps (sim time at receipt, message) per topic."""
+
+    def __init__(self, watched: list[topics.Topic]) -> None:
+        import rclpy
+        from rclpy.executors import MultiThreadedExecutor
+        from rclpy.node import Node
+        from rclpy.qos import HistoryPolicy, QoSProfile
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = Node("graph_test_observer", context=self.context)
+        self.messages: dict[str, list] = defaultdict(list)
+        self.sim_time = 0.0
+        self.lock = threading.Lock()
+        for topic in watched + [topics.CLOCK_TOPIC]:
+            qos = topics.qos_for(topic)
+            # A deep queue so that a loaded test process loses no 1 kHz message.
+            qos = QoSProfile(depth=2000, history=HistoryPolicy.KEEP_LAST, reliability=qos.reliability,
+                             durability=qos.durability)
+            self.node.create_subscription(_msg_type(topic.type), topic.name,
+                                          lambda m, n=topic.name: self._on(n, m), qos)
+        self.executor = MultiThreadedExecutor(num_threads=2, context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def _on(self, name: str, msg) -> None:
+        with self.lock:
+            if name == topics.CLOCK_TOPIC.name:
+                self.sim_time = msg.clock.sec + msg.clock.nanosec * 1e-9
+            self.messages[name].append((self.sim_time, time.monotonic(), msg))
+
+    def get(self, topic: topics.Topic) -> list:
+        with self.lock:
+            return list(self.messages[topic.name])
+
+    def now(self) -> float:
+        with self.lock:
+            return self.sim_time
+
+    def wait_sim(self, t: float, timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if self.now() >= t:
+                return True
+            time.sleep(0.05)
+        return False
+
+    def wait_for(self, topic: topics.Topic, count: int, timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if len(self.get(topic)) >= count:
+                return True
+            time.sleep(0.05)
+        return False
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+
+def _msg_type(name: str):
+    import importlib
+    package, _, cls = name.split("/")
+    return getattr(importlib.import_module(f"{package}.msg"), cls)
+
+
+def stamp(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def sim_rate(messages: list, t0: float, t1: float) -> float:
+    """Messages per second of simulated time whose header stamps lie in [t0, t1)."""
+    n = sum(1 for _, _, m in messages if t0 <= stamp(m) < t1)
+    return n / (t1 - t0)
