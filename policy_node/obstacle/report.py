@@ -38,6 +38,7 @@ def write_report(runs: list[Path], out: Path, eval_json: Path | None = None) -> 
                      "train_collision_last20": 100 * float(np.mean(ep["collision"][last])),
                      "train_return_last20": float(np.mean(ep["return"][last])),
                      "wall_min": record["wall_time_s"] / 60})
+    ax_s.set_ylim(-2, 100)
     for ax, title in ((ax_r, f"average episode return (running mean, {WINDOW} episodes)"),
                       (ax_s, f"success rate % (running mean, {WINDOW} episodes)")):
         ax.set_xlabel("environment steps (60 Hz)")
