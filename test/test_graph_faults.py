@@ -1,0 +1,174 @@
+"""Fault tests on the running graph: dead, stalled and lying nodes; nothing unsafe commanded, nothing lost."""
+from __future__ import annotations
+
+import math
+import os
+import signal
+import time
+
+import numpy as np
+
+from bags.reader import BagReader
+from sim_bridge import panda_limits, topics
+from test_graph_support import Observer, policy_path, running_graph, stamp
+from ros_processes import wait_until
+
+
+def _publisher(observer: Observer, topic: topics.Topic):
+    from test_graph_support import _msg_type
+    return observer.node.create_publisher(_msg_type(topic.type), topic.name, topics.qos_for(topic))
+
+
+def _last(observer: Observer, topic: topics.Topic):
+    messages = observer.get(topic)
+    return messages[-1][2] if messages else None
+
+
+def test_a_killed_controller_lets_the_sim_brake(tmp_path):
+    # Realtime: a lockstep sim waits for the next command instead of running on without one.
+    realtime = {"sim_bridge": {"mode": "realtime"}, "controller": {"mode": "realtime"}}
+    observer = Observer([topics.TORQUE_COMMAND, topics.BRIDGE_STATUS])
+    try:
+        with running_graph(tmp_path, "reach", realtime, without=("policy",)) as launcher:
+            assert observer.wait_for(topics.TORQUE_COMMAND, 200, timeout=90)
+            assert observer.wait_for(topics.BRIDGE_STATUS, 1, timeout=30)
+            trips0 = _last(observer, topics.BRIDGE_STATUS).watchdog_trips
+            launcher.running["controller"].proc.send_signal(signal.SIGKILL)
+            # The robot side's watchdog (20 ms of robot time, tested in test_sim_core) brakes and
+            # stays braking: no command comes any more.
+            assert wait_until(lambda: _last(observer, topics.BRIDGE_STATUS).braking
+                              and _last(observer, topics.BRIDGE_STATUS).watchdog_trips > trips0, timeout=30)
+            time.sleep(1.0)
+            assert _last(observer, topics.BRIDGE_STATUS).braking
+            launcher.poll()
+            assert "sim_bridge" in launcher.running and "controller" not in launcher.running
+    finally:
+        observer.close()
+    assert "braking by joint damping" in (tmp_path / "log" / "sim_bridge.log").read_text()
+
+
+def test_a_stalled_sim_stops_the_controller_commanding(tmp_path):
+    observer = Observer([topics.TORQUE_COMMAND, topics.CONTROLLER_STATE])
+    try:
+        with running_graph(tmp_path, "reach", {}, without=("policy",)) as launcher:
+            assert observer.wait_for(topics.TORQUE_COMMAND, 200, timeout=90)
+            sim = launcher.running["sim_bridge"].proc
+            os.killpg(sim.pid, signal.SIGSTOP)
+            try:
+                time.sleep(0.5)  # commands already in flight arrive
+                stale_at = len(observer.get(topics.TORQUE_COMMAND))
+                time.sleep(1.5)
+                commands_while_stale = len(observer.get(topics.TORQUE_COMMAND)) - stale_at
+            finally:
+                os.killpg(sim.pid, signal.SIGCONT)
+            resumed_from = len(observer.get(topics.TORQUE_COMMAND))
+            assert wait_until(lambda: len(observer.get(topics.TORQUE_COMMAND)) > resumed_from + 100, timeout=30)
+            assert not _last(observer, topics.CONTROLLER_STATE).joint_state_stale
+            launcher.poll()
+            assert set(launcher.running) == {"sim_bridge", "controller"}
+    finally:
+        observer.close()
+    # On sim time the controller's joint-state watchdog timer stops with /clock, so its
+    # joint_state_stale flag is not raised here; what matters is that it commands nothing.
+    assert commands_while_stale == 0, "the controller kept commanding a robot it no longer hears"
+
+
+def test_malformed_messages_are_rejected_counted_and_every_node_keeps_running(tmp_path):
+    from geometry_msgs.msg import PointStamped
+    from msg_defs.msg import JointTorqueCommand, PolicyAction
+    from sensor_msgs.msg import Image, JointState
+    observer = Observer([topics.CONTROLLER_STATE, topics.BRIDGE_STATUS, topics.OBJECT_POSITION,
+                         topics.TORQUE_COMMAND])
+    try:
+        with running_graph(tmp_path, "push", {}, without=("policy",)) as launcher:
+            assert observer.wait_for(topics.OBJECT_POSITION, 5, timeout=120), "tracker silent"
+            action_pub = _publisher(observer, topics.POLICY_ACTION)
+            torque_pub = _publisher(observer, topics.TORQUE_COMMAND)
+            joint_pub = _publisher(observer, topics.JOINT_STATES)
+            image_pub = _publisher(observer, topics.CAMERA_IMAGE)
+            goal_pub = _publisher(observer, topics.GOAL)
+            wait_until(lambda: action_pub.get_subscription_count() > 0
+                       and torque_pub.get_subscription_count() > 0, timeout=10)
+            rejected0 = _last(observer, topics.CONTROLLER_STATE).rejected_actions
+            sim_rejected0 = _last(observer, topics.BRIDGE_STATUS).commands_rejected
+            bad_actions = [("JV", [math.nan] * 7), ("JV", [0.0] * 3), ("CV", [0.0] * 3)]
+            for space, data in bad_actions:
+                action_pub.publish(PolicyAction(action_space=space, data=data))
+                time.sleep(0.2)
+            # The command queue keeps the last message only: the controller's own 1 kHz commands
+            # overwrite some of these before the sim reads them, so send each a few times.
+            for effort in ([math.nan] * 7, [0.0] * 5):
+                for _ in range(20):
+                    torque_pub.publish(JointTorqueCommand(effort=effort))
+                    time.sleep(0.01)
+            names = list(panda_limits.JOINT_NAMES)
+            joint_pub.publish(JointState(name=names, position=[math.nan] * 7, velocity=[0.0] * 7))
+            joint_pub.publish(JointState(name=names[:3], position=[0.0] * 3, velocity=[0.0] * 3))
+            image_pub.publish(Image(height=128, width=128, encoding="32FC7", step=128, data=bytes(128 * 128)))
+            goal_pub.publish(PointStamped())  # a goal the sim did not set: harmless to sim and controller
+            assert wait_until(lambda: _last(observer, topics.CONTROLLER_STATE).rejected_actions
+                              >= rejected0 + len(bad_actions), timeout=20)
+            assert wait_until(lambda: _last(observer, topics.BRIDGE_STATUS).commands_rejected
+                              >= sim_rejected0 + 2, timeout=20)
+            count = len(observer.get(topics.OBJECT_POSITION))
+            assert wait_until(lambda: len(observer.get(topics.OBJECT_POSITION)) > count + 5, timeout=60), \
+                "the tracker stopped after a bad image"
+            # The controller's commands (seq > 0), not the malformed ones this test sent.
+            efforts = np.array([m.effort for _, _, m in observer.get(topics.TORQUE_COMMAND) if m.seq > 0])
+            launcher.poll()
+            assert set(launcher.running) == {"sim_bridge", "controller", "thor_tracker"}, launcher.exit_codes
+    finally:
+        observer.close()
+    assert np.all(np.isfinite(efforts)) and efforts.shape[1] == 7
+    assert np.all(np.abs(efforts) <= np.asarray(panda_limits.TAU_MAX) + 1e-9)
+    logs = tmp_path / "log"
+    assert "image rejected" in (logs / "thor_tracker.log").read_text()
+    controller_log = (logs / "controller.log").read_text()
+    assert controller_log.count("joint state") >= 1 or "rejected" in controller_log
+
+
+def test_a_sigkilled_recorder_leaves_a_bag_readable_to_its_last_second(tmp_path):
+    bag = tmp_path / "bag"
+    observer = Observer([topics.JOINT_STATES])
+    try:
+        with running_graph(tmp_path, "reach", {}, without=("policy",), record=bag) as launcher:
+            assert observer.wait_for(topics.JOINT_STATES, 500, timeout=90)
+            time.sleep(4.0)
+            launcher.running["bag_recorder"].proc.send_signal(signal.SIGKILL)
+            killed_at = time.time()
+            launcher.poll()
+    finally:
+        observer.close()
+    with BagReader(bag) as reader:
+        states = reader.joint_states()
+        commands = reader.message_count(topics.TORQUE_COMMAND.name)
+    assert len(states) > 500 and commands > 500
+    assert killed_at - states.bag_t[-1] <= 1.0 + 0.5, f"lost {killed_at - states.bag_t[-1]:.2f} s"
+    assert np.all(np.diff(states.t) >= 0), "a repaired bag must read in order"
+
+
+def test_a_killed_policy_makes_the_controller_hold_and_the_episode_resumes(tmp_path):
+    overrides = {"policy": {"policy_path": str(policy_path("reach"))}}
+    observer = Observer([topics.POLICY_ACTION, topics.CONTROLLER_STATE, topics.GT_EE_POSE])
+    try:
+        with running_graph(tmp_path, "reach", overrides, seed=2) as launcher:
+            assert observer.wait_for(topics.POLICY_ACTION, 30, timeout=120)
+            launcher.running["policy"].proc.send_signal(signal.SIGKILL)
+            last_action = stamp(_last(observer, topics.POLICY_ACTION))
+            assert wait_until(lambda: _last(observer, topics.CONTROLLER_STATE).holding, timeout=30)
+            hold_at = min(stamp(m) for _, _, m in observer.get(topics.CONTROLLER_STATE)
+                          if m.holding and stamp(m) > last_action)
+            assert observer.wait_sim(hold_at + 1.0, timeout=60)
+            ee = [(stamp(m), np.array([m.pose.position.x, m.pose.position.y, m.pose.position.z]))
+                  for _, _, m in observer.get(topics.GT_EE_POSE)]
+            launcher.poll()
+            launcher.restart("policy")
+            resumed_from = len(observer.get(topics.POLICY_ACTION))
+            assert observer.wait_for(topics.POLICY_ACTION, resumed_from + 10, timeout=120)
+            assert wait_until(lambda: not _last(observer, topics.CONTROLLER_STATE).holding, timeout=30)
+    finally:
+        observer.close()
+    assert hold_at - last_action <= 0.1 + 0.002, "the controller must hold within 100 ms of the last action"
+    held = [p for t, p in ee if hold_at <= t <= hold_at + 1.0]
+    drift = max(np.linalg.norm(p - held[0]) for p in held)
+    assert drift < 0.01, f"the arm drifted {drift * 100:.2f} cm while held"
