@@ -102,22 +102,35 @@ def evaluate(bag: Path, seed: int, out: Path) -> dict:
     from sim_bridge import topics
 
     with BagReader(bag) as reader:
-        episode = reader.episodes()[-1]
+        episode = _whole_bag_episode(reader, seed)
         report = evaluate_episode(episode, "JV", replay_profile="nominal", task="push", seed=seed, bag=str(bag))
         q_replay = replay_open_loop(episode, "JV", "push", seed, "nominal", 1 / 60, True)
-        c = episode.controller
+        loop = [(m.loop_period, m.compute_time) for _, m in reader.messages(topics.CONTROLLER_STATE.name)]
         js = episode.joint_states
+    period, compute = np.array(loop).T
     wall = js.bag_t[-1] - js.bag_t[0]
     timing = {"real_time_factor": float((js.t[-1] - js.t[0]) / wall) if wall > 0 else None,
-              "controller_period_ms_p50": float(np.median(c.loop_period) * 1e3),
-              "controller_period_ms_p99": float(np.percentile(c.loop_period, 99) * 1e3),
-              "controller_compute_ms_p50": float(np.median(c.compute_time) * 1e3),
-              "controller_compute_ms_p99": float(np.percentile(c.compute_time, 99) * 1e3)}
+              "controller_period_ms_p50": float(np.median(period) * 1e3),
+              "controller_period_ms_p99": float(np.percentile(period, 99) * 1e3),
+              "controller_compute_ms_p50": float(np.median(compute) * 1e3),
+              "controller_compute_ms_p99": float(np.percentile(compute, 99) * 1e3)}
     png = out / "demo.png"
     _plot(episode, q_replay, png)
     return {"bag": str(bag), "seed": seed, "success": report.success, "acc_cm": report.acc_cm,
             "ecv_pct": 100 * report.ecv, "nte": report.nte, "ote_rad": report.ote_rad, "ote_cm": report.ote_cm,
             "policy_steps": report.policy_steps, "timing": timing, "notes": report.notes, "plot": str(png)}
+
+
+def _whole_bag_episode(reader, seed: int):
+    """The demo's bag is one episode without a reset event; BagReader.episodes() (bags/reader.py)
+    raises IndexError on such a bag, so the episode is assembled from the reader's arrays here."""
+    from bags.reader import Episode
+    from sim_bridge import topics
+    statuses = reader.messages(topics.BRIDGE_STATUS.name)
+    goals = reader.positions(topics.GOAL.name)
+    return Episode(0, "push", seed, statuses[-1][1].profile if statuses else None, goals.xyz[-1],
+                   reader.joint_states(), reader.actions(), reader.controller_states(),
+                   reader.positions(topics.GT_EE_POSE.name), reader.positions(topics.GT_OBJECT_POSE.name), [])
 
 
 def _plot(episode, q_replay, png: Path) -> None:
