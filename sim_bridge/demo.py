@@ -9,6 +9,7 @@ the replayed joint trajectories.
 from __future__ import annotations
 
 import argparse
+import os
 import json
 import sys
 import time
@@ -181,6 +182,7 @@ def summary_text(r: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(sys.argv[1:] if argv is None else argv)
+    os.environ.setdefault("MUJOCO_GL", "egl")  # the sim renders headless; the nodes inherit this
     out = args.out.resolve() / time.strftime("%Y%m%d_%H%M%S")
     out.mkdir(parents=True, exist_ok=True)
     bag = out / "bag"

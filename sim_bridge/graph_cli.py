@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -62,6 +63,7 @@ def executable_dir() -> Path:
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(sys.argv[1:] if argv is None else argv)
+    os.environ.setdefault("MUJOCO_GL", "egl")  # the sim renders headless; the nodes inherit this
     if args.max_restarts < 0:
         print("graph: --max-restarts must be >= 0", file=sys.stderr)
         return 2

@@ -1,0 +1,91 @@
+"""Benchmark (figures, not a test): the full push graph on this machine.
+
+Real-time factor in lockstep (sim seconds per wall second), end-to-end latency from a camera frame
+(its receipt) through the tracker's output for it and the first action sent after that output to
+the first torque command after that action (wall time, as an observer process receives them), and
+the CPU share of each node (from /proc, user + system time).
+
+    ./run.sh bench bench_graph [--policy model.zip] [--seconds 30]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path[:0] = [str(ROOT), str(ROOT / "test")]
+os.environ.setdefault("ROS_DOMAIN_ID", str(101 + os.getpid() % 100))
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from sim_bridge import topics  # noqa: E402
+from test_graph_support import Observer, running_graph, stamp  # noqa: E402
+
+
+def cpu_seconds(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def main() -> int:
+    p = argparse.ArgumentParser()
+    p.add_argument("--policy", type=Path, default=None, help="push JV model.zip (default: the shipped one)")
+    p.add_argument("--seconds", type=float, default=30.0, help="wall seconds measured after the first action")
+    args = p.parse_args()
+    from policy_node.policy_store import policy_dir
+    policy = args.policy or policy_dir("push", "JV") / "model.zip"
+    if not Path(policy).is_file():
+        print(f"bench_graph: no push policy at {policy} (pass --policy)")
+        return 1
+    tmp = ROOT / "log" / "graph" / f"bench_{time.strftime('%Y%m%d_%H%M%S')}"
+    observer = Observer([topics.CAMERA_IMAGE, topics.OBJECT_POSITION, topics.POLICY_ACTION,
+                         topics.TORQUE_COMMAND])
+    try:
+        with running_graph(tmp, "push", {"controller": {"safety_layer": True},
+                                         "policy": {"policy_path": str(Path(policy).resolve())}},
+                           sim_profile="gap") as launcher:
+            if not observer.wait_for(topics.POLICY_ACTION, 1, timeout=180):
+                print("bench_graph: no action within 180 s; logs in", tmp)
+                return 1
+            pids = {name: run.proc.pid for name, run in launcher.running.items()}
+            cpu0 = {n: cpu_seconds(pid) for n, pid in pids.items()}
+            sim0, wall0 = observer.now(), time.monotonic()
+            time.sleep(args.seconds)
+            sim1, wall1 = observer.now(), time.monotonic()
+            cpu1 = {n: cpu_seconds(pid) for n, pid in pids.items()}
+    finally:
+        observer.close()
+    images = {stamp(m): w for _, w, m in observer.get(topics.CAMERA_IMAGE)}
+    tracked = [(stamp(m), w) for _, w, m in observer.get(topics.OBJECT_POSITION)]
+    actions = np.array([(stamp(m), w) for _, w, m in observer.get(topics.POLICY_ACTION)])
+    torques = np.array([(stamp(m), w) for _, w, m in observer.get(topics.TORQUE_COMMAND)])
+    wall_lat = []
+    for t_img, w_track in tracked:
+        if t_img not in images:
+            continue
+        i = np.searchsorted(actions[:, 1], w_track)  # the first action sent after the tracker output
+        if i >= len(actions):
+            continue
+        j = np.searchsorted(torques[:, 1], actions[i, 1])
+        if j >= len(torques):
+            continue
+        # Wall time only: the controller stamps with its own (lagging) view of /clock.
+        wall_lat.append(torques[j, 1] - images[t_img])
+    wall = wall1 - wall0
+    print(f"push graph on gap, safety layer on, {wall:.1f} s wall, load average {os.getloadavg()[0]:.1f}")
+    print(f"real-time factor (lockstep): {(sim1 - sim0) / wall:.3f}")
+    if wall_lat:
+        print(f"camera frame -> torque command: wall p50 {np.median(wall_lat) * 1e3:.1f} ms, "
+              f"p95 {np.percentile(wall_lat, 95) * 1e3:.1f} ms ({len(wall_lat)} frames)")
+    for name in pids:
+        print(f"CPU {name:13s} {100 * (cpu1[name] - cpu0[name]) / wall:6.1f} % of one core")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
