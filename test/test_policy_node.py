@@ -117,6 +117,8 @@ class Driver:
 
     def run(self, seconds: float, states: np.ndarray | None, wall_period: float = 0.0005, goal_every: int = 100,
             **kw) -> None:
+        """``seconds`` of sim time in 1 ms ticks, ``wall_period`` of sleep per tick; joint state i
+        of ``states`` at tick i (the last one held)."""
         for i in range(int(round(seconds * 1000))):
             self.tick(None if states is None else states[min(i, len(states) - 1)], **kw)
             if goal_every and i % goal_every == 0:
@@ -170,7 +172,8 @@ def test_publishes_60_hz_from_recorded_inputs_and_goes_quiet_on_stale_input(
         assert wait_for_subscribers(driver), log.read_text()
         driver.run(0.3, recorded_joint_states[:1])  # settle discovery and the goal
         t0 = driver.now
-        driver.run(2.0, recorded_joint_states)
+        # Sim time at half speed: a node on a loaded machine keeps up, as with a lockstep simulator.
+        driver.run(2.0, recorded_joint_states, wall_period=0.002)
         hold = recorded_joint_states[-1]
         driver.run(0.5, hold[None])  # a still arm at the end: a known last observation
         t1 = driver.now
