@@ -57,6 +57,7 @@ class TrainConfig:
     checkpoint_every: int = 50_000
     threads: int = 1
     box_orientation: bool = False
+    resume: bool = False  # continue the run's model.zip for total_steps more steps
     env_kwargs: dict = field(default_factory=dict)
 
     def env_settings(self) -> dict:
@@ -72,9 +73,11 @@ def _callbacks(out_dir: Path, config: TrainConfig):
         """One CSV row per finished training episode, and a tqdm bar over the step budget."""
 
         def _on_training_start(self) -> None:
-            self._file = open(out_dir / "episodes.csv", "w", newline="")
+            appending = config.resume and (out_dir / "episodes.csv").is_file()
+            self._file = open(out_dir / "episodes.csv", "a" if appending else "w", newline="")
             self._csv = csv.writer(self._file)
-            self._csv.writerow(["timesteps", "return", "length", "success", "final_distance", "ecv", "nte"])
+            if not appending:
+                self._csv.writerow(["timesteps", "return", "length", "success", "final_distance", "ecv", "nte"])
             self._bar = tqdm(total=config.total_steps, unit="step", dynamic_ncols=True,
                              desc=f"{config.task}/{config.action_space}/s{config.seed}", file=sys.stderr,
                              mininterval=5.0)
@@ -125,11 +128,17 @@ def train(config: TrainConfig, out_dir: Path, command: str = "") -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     env = VecNormalize(make_vec_env(config, config.seed), norm_obs=False, norm_reward=True,
                        gamma=PPO_HYPERPARAMETERS["gamma"])
-    model = PPO("MlpPolicy", env, seed=config.seed, verbose=0, device="cpu",
-                policy_kwargs=POLICY_KWARGS, **PPO_HYPERPARAMETERS)
+    previous = json.loads((out_dir / "train.json").read_text()) if config.resume else None
+    if previous is not None:
+        # The reward normalisation statistics restart; the network and optimiser continue.
+        model = PPO.load(out_dir / "model.zip", env=env, device="cpu")
+    else:
+        model = PPO("MlpPolicy", env, seed=config.seed, verbose=0, device="cpu",
+                    policy_kwargs=POLICY_KWARGS, **PPO_HYPERPARAMETERS)
     model.set_logger(configure(str(out_dir), ["csv", "tensorboard"]))
     start = time.time()
-    model.learn(total_timesteps=config.total_steps, callback=_callbacks(out_dir, config))
+    model.learn(total_timesteps=config.total_steps, callback=_callbacks(out_dir, config),
+                reset_num_timesteps=previous is None)
     wall = time.time() - start
     path = out_dir / "model.zip"
     model.save(path)
@@ -139,8 +148,11 @@ def train(config: TrainConfig, out_dir: Path, command: str = "") -> Path:
         "steps": int(model.num_timesteps), "control_hz": config.control_hz, "profile": config.profile,
         "observation_spec": spec.describe(), "ppo": PPO_HYPERPARAMETERS, "policy_kwargs": POLICY_KWARGS,
         "n_envs": config.n_envs, "wall_time_s": round(wall, 1),
-        "steps_per_s": round(model.num_timesteps / wall, 1), "command": command,
+        "steps_per_s": round(config.total_steps / wall, 1), "command": command,
     }
+    if previous is not None:
+        record["command"] = f"{previous['command']} && {command}"
+        record["wall_time_s"] = round(previous["wall_time_s"] + wall, 1)
     (out_dir / "train.json").write_text(json.dumps(record, indent=2) + "\n")
     env.close()
     return path
