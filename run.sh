@@ -69,7 +69,7 @@ case "$cmd" in
     ;;
   demo)
     environment
-    exec "$ROOT/install/panda_rl/lib/panda_rl/model_check" "$@"
+    exec "$ROOT/install/panda_rl/lib/panda_rl/graph_demo" "$@"  # the main job: push on gap, recorded, evaluated
     ;;
   test)
     environment
