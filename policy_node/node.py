@@ -88,6 +88,13 @@ def _make_node():
                 else:
                     self.create_subscription(PoseStamped, GT_OBJECT_POSE.name, self.on_object_pose,
                                              qos_for(GT_OBJECT_POSE))
+            self.rate = rate
+            self._last_step = None
+            # On simulation time every joint state also triggers the step it starts, so
+            # the policy acts at exactly `rate` Hz of sim time however slowly /clock
+            # advances in wall time (rclpy's sim-time timer skips periods under load);
+            # the timer then only covers what no joint state triggers (stale inputs).
+            self._sim_time = bool(self.get_parameter("use_sim_time").value)
             self.create_timer(1.0 / rate, self.on_timer)
             info = self.runtime.info
             self.get_logger().info(
@@ -118,6 +125,9 @@ def _make_node():
                 self.runtime.set_joint_state(q, qd, self._now())
             except (ValueError, IndexError) as e:
                 self._drop("joint state", str(e))
+                return
+            if self._sim_time:
+                self.on_timer()
 
         def _check_frame(self, frame: str) -> None:
             if frame not in ("", WORLD_FRAME):
@@ -148,6 +158,10 @@ def _make_node():
 
         def on_timer(self) -> None:
             now = self._now()
+            step = int(np.floor(now * self.rate + 1e-6))
+            if step == self._last_step:
+                return  # this policy step has been decided already
+            self._last_step = step
             try:
                 action, reason = self.runtime.decide(now)
             except ValueError as e:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import random
 import sys
 from pathlib import Path
 
@@ -13,9 +14,13 @@ if str(ROOT) not in sys.path:
 if str(ROOT / "test") not in sys.path:
     sys.path.insert(0, str(ROOT / "test"))
 
-# A unique domain per test run so that parallel runs never see each other's
-# topics; discovery stays on this machine.
-os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
+# Domains of their own per test run so that parallel runs do not see each
+# other's topics (drawn from 1..101, the range safe on Linux); discovery stays
+# on this machine. Each test module then moves to the next domain (below), so
+# a participant a test killed with SIGKILL cannot disturb the next module.
+_FIRST_DOMAIN = int(os.environ.get("ROS_DOMAIN_ID") or random.SystemRandom().randint(1, 101))
+os.environ["ROS_DOMAIN_ID"] = str(_FIRST_DOMAIN)
+_module_count = 0
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -26,3 +31,12 @@ def install_dir() -> Path:
     if not (path / "setup.bash").is_file():
         pytest.fail("no colcon install: run the tests through ./run.sh test")
     return path
+
+
+@pytest.fixture(autouse=True, scope="module")
+def ros_domain_per_module():
+    """Every test module in its own ROS domain (children inherit it through os.environ)."""
+    global _module_count
+    os.environ["ROS_DOMAIN_ID"] = str(1 + (_FIRST_DOMAIN - 1 + _module_count) % 101)
+    _module_count += 1
+    yield

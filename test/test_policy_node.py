@@ -136,11 +136,15 @@ class Driver:
 
 @pytest.fixture
 def driver():
-    if not rclpy.ok():
+    # Initialise and shut down here, so later test files can rclpy.init() again.
+    owns_context = not rclpy.ok()
+    if owns_context:
         rclpy.init()
     d = Driver()
     yield d
     d.close()
+    if owns_context:
+        rclpy.shutdown()
 
 
 def stamp_s(msg) -> float:
