@@ -34,7 +34,8 @@ class ControllerConfig:
     """Everything an action-space controller needs besides the space and the policy step.
 
     stiffness, damping: diagonal joint impedance gains (K: N m/rad, D: N m s/rad).
-    velocity_scale: JV/CV joint velocity targets are bounded by velocity_scale * QD_MAX.
+    velocity_scale: JV/CV joint velocity targets are bounded by velocity_scale * QD_MAX (0.5: the
+       velocity limit tuned for transfer, see policy_node.envs; policies trained before it record 1.0).
     workspace_low/high: the CP target box (m, world frame).
     max_linear_speed: CV bound per axis and CP speed clip (m/s).
     max_linear_acceleration: default c of the CV delta spaces (m/s^2).
@@ -59,7 +60,7 @@ class ControllerConfig:
     """
     stiffness: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_STIFFNESS))
     damping: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_DAMPING))
-    velocity_scale: float = 1.0
+    velocity_scale: float = 0.5
     workspace_low: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_WORKSPACE_LOW))
     workspace_high: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_WORKSPACE_HIGH))
     max_linear_speed: float = 0.5

@@ -30,7 +30,7 @@ ROS parameters (defaults in controller_node/config/controller.yaml):
   control_rate        Hz (1000)          policy_rate      Hz (60): the delta spaces' dt
   stiffness, damping  7 joint impedance gains (libfranka example defaults)
   c                   delta-space constant: [] = default, one value, or one per action dim
-  velocity_scale      JV/CV joint velocity bound as a fraction of QD_MAX (1.0)
+  velocity_scale      JV/CV joint velocity bound as a fraction of QD_MAX (0.5)
   workspace_low/high  CP target box (m)  max_linear_speed (m/s)  max_linear_acceleration (m/s^2)
   cartesian_gain, orientation_gain, nullspace_gain, ik_damping   Cartesian IK gains
   safety_layer        true: low-pass + rate limiter + torque-rate limit (deployment)
@@ -48,7 +48,7 @@ PARAMETERS: dict[str, object] = {
     "stiffness": list(DEFAULT_STIFFNESS),
     "damping": list(DEFAULT_DAMPING),
     "c": [0.0],  # [0.0] or [] = per-space default (ROS cannot type an empty list)
-    "velocity_scale": 1.0,
+    "velocity_scale": 0.5,
     "workspace_low": list(DEFAULT_WORKSPACE_LOW),
     "workspace_high": list(DEFAULT_WORKSPACE_HIGH),
     "max_linear_speed": 0.5,

@@ -65,7 +65,7 @@ def eval_main(argv: list[str] | None = None) -> int:
     from stable_baselines3 import PPO
 
     from policy_node.evaluation import evaluate, write_reports
-    from policy_node.policy_store import ship
+    from policy_node.policy_store import controller_config, ship
 
     meta_path = args.model.with_name("train.json")
     if not meta_path.is_file():
@@ -74,7 +74,8 @@ def eval_main(argv: list[str] | None = None) -> int:
     model = PPO.load(args.model, device="cpu")
     summary = evaluate(model, meta["task"], meta["action_space"], profile=args.profile or meta["profile"],
                        control_hz=args.control_hz or meta["control_hz"], push_episodes=args.push_episodes,
-                       safety=args.safety, box_orientation=meta["observation_spec"]["name"] == "push_pose")
+                       safety=args.safety, box_orientation=meta["observation_spec"]["name"] == "push_pose",
+                       controller_config=controller_config(meta))
     out = args.out or args.model.with_name("eval")
     write_reports([summary], out, f"{meta['task']} {meta['action_space']}")
     print(json.dumps({k: v for k, v in summary.items() if k != "per_episode"}, indent=1))

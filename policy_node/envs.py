@@ -1,7 +1,10 @@
 """Gymnasium environments ``PandaReach-v0`` and ``PandaPush-v0`` on the simulation core.
 
-The simulator is :class:`sim_bridge.simulation.PandaSim` (1 ms physics, the
-robot adds g(q)), the action space one of
+The simulator is :class:`sim_bridge.bridge_core.BridgeCore`, the very core of
+the sim bridge node: :class:`~sim_bridge.simulation.PandaSim` (1 ms physics, the
+robot adds g(q)) behind the robot side (:class:`~sim_bridge.robot_side.RobotSide`:
+torque clamp and, with ``robot_rate_limit``, the real Panda's 1000 N m/s
+torque-rate limit at every 1 ms step). The action space one of
 :data:`controller_node.action_spaces.ACTION_SPACES` through ``make_controller``
 (the very implementation of the controller node), the observation
 :class:`policy_node.observation.ObservationBuilder` (the one of the policy
@@ -12,6 +15,18 @@ at ``control_hz`` (120 as in the thesis; up to 1000, the robot's rate), the
 physics runs at 1 kHz; see :mod:`policy_node.timing` for the exact split.
 The safety layer (low-pass, rate limiter) is off in training, as in the thesis
 (it breaks the Markov property); ``safety=True`` turns it on for evaluation.
+The robot's torque-rate limit follows ``safety`` unless ``robot_rate_limit`` is
+given: on the robot the safety layer smooths the targets so that the torques
+stay within 1000 N m/s; without it, the impedance law's torque jumps at every
+new JV target (D Δqd ≈ 50 N m) are slewed over tens of ms, and the slewed loop
+is unstable (measured: random exploration actions drove joints to 40-65 rad/s
+with the limit, 2.4 rad/s without it). Training as in the thesis, deployed
+with both, is what ``policy_eval --safety`` measures.
+
+Joint velocity spaces act within ``velocity_scale`` x QD_MAX (the controller
+default, 0.5: the thesis tuned "velocity limits that allow for safe transfer";
+at 1.0 the JV reach policy went from 96 % to 0 % success once the safety layer
+filtered its targets, at 0.5 the same network kept 89 %).
 
 Profiles: ``nominal`` (training) and ``gap`` (:mod:`sim_bridge.profiles`).
 ``nominal_rotor`` is the name the first runs of this study recorded: nominal
@@ -19,7 +34,14 @@ plus a rotor armature of 0.1 kg m^2 on every joint, made here before
 sim_bridge's ``nominal`` gained exactly that armature (commit ca09547); it now
 resolves to ``nominal``, the same physics.
 
-Episodes: a time limit only (``truncated``), no early termination.
+Episodes: a time limit (``truncated``); a push episode also ends
+(``terminated``, a failure, ``info["box_lost"]``) when the box leaves the table
+top (``BOX_AREA_LOW``..``BOX_AREA_HIGH`` in x, y; below the table or lifted
+above ``BOX_MAX_HEIGHT``) or moves faster than ``BOX_MAX_SPEED``. The latter is
+no push a Panda can give a box: it happens when the hand pins the box against
+the table and the soft contact gives way (measured: 3,400 m/s, the box flung
+15 m), so the episode stops rather than learn from an exploded scene. As every
+step's reward is positive, losing the rest of the episode is the penalty.
 ``max_episode_steps`` defaults to 200 for reach (3.3 s; the arm needs < 2 s)
 and 400 for push (6.7 s, Table B.1's episode length).
 Success, checked on the final step (``info["is_success"]``):
@@ -42,12 +64,17 @@ from controller_node.action_spaces import ACTION_SPACES, make_controller
 from policy_node import rewards
 from policy_node.observation import OBSERVATION_BOUND, ObservationBuilder, ObservationSpec, box_yaw
 from policy_node.timing import boundary, check_rates
+from sim_bridge.bridge_core import BridgeCore
 from sim_bridge.profiles import DynamicsProfile, profile_by_name
-from sim_bridge.simulation import PandaSim
 
 SUCCESS_RADIUS = 0.05  # m
 DEFAULT_EPISODE_STEPS = {"reach": 200, "push": 400}
 TRAINING_PROFILE = "nominal"
+# The table top (sim_bridge/mjcf/common.xml: x -0.2..1.0, y -0.75..0.75 m) and limits on the box.
+BOX_AREA_LOW = np.array([-0.2, -0.75])
+BOX_AREA_HIGH = np.array([1.0, 0.75])
+BOX_MAX_HEIGHT = 0.25  # m, box centre
+BOX_MAX_SPEED = 3.0  # m/s
 LEGACY_PROFILES = {"nominal_rotor": "nominal"}
 
 
@@ -64,7 +91,8 @@ class PandaEnv(gym.Env):
                  max_episode_steps: int | None = None, safety: bool = False,
                  box_orientation: bool = False, success_radius: float = SUCCESS_RADIUS,
                  reward_weights: rewards.RewardWeights | None = None,
-                 render_mode: str | None = None, controller_config: dict | None = None) -> None:
+                 render_mode: str | None = None, controller_config: dict | None = None,
+                 robot_rate_limit: bool | None = None) -> None:
         if task not in DEFAULT_EPISODE_STEPS:
             raise ValueError(f"unknown task {task!r}; expected reach or push")
         if action_space not in ACTION_SPACES:
@@ -77,7 +105,10 @@ class PandaEnv(gym.Env):
         self.render_mode = render_mode
         self.weights = reward_weights or (rewards.REACH_WEIGHTS if task == "reach" else rewards.PUSH_WEIGHTS)
         self.profile = resolve_profile(profile)
-        self.sim = PandaSim(task, seed=0 if seed is None else int(seed), profile=self.profile)
+        self.robot_rate_limit = bool(safety if robot_rate_limit is None else robot_rate_limit)
+        self.core = BridgeCore(task, profile=self.profile, seed=0 if seed is None else int(seed),
+                               torque_rate_limit=self.robot_rate_limit)
+        self.sim = self.core.sim
         self.controller = make_controller(action_space, policy_dt=1.0 / policy_hz, safety=safety,
                                           **(controller_config or {}))
         self.obs_spec = ObservationSpec(task, box_orientation=box_orientation)
@@ -103,7 +134,7 @@ class PandaEnv(gym.Env):
         episode_seed = options.get("episode_seed")
         if episode_seed is None:
             episode_seed = int(self.np_random.integers(0, 2**31 - 1))
-        self.sim.reset(seed=int(episode_seed))
+        self.core.reset(seed=int(episode_seed))
         if "goal" in options:
             if self.task != "reach":
                 raise ValueError("a goal option is for reach; push episodes are chosen by episode_seed")
@@ -127,7 +158,8 @@ class PandaEnv(gym.Env):
                 self._tick += 1
                 self._next_tick = boundary(self._tick, self.control_hz)
                 self._tau = ctrl.torque(sim.q, sim.qd, (self._next_tick - n) * 1e-3)
-            sim.step(self._tau)
+                self.core.submit(self._tau)
+            self.core.step(count_held_as_late=False)
         self._physics = end
         self._k += 1
         q, qd = sim.q, sim.qd
@@ -140,12 +172,16 @@ class PandaEnv(gym.Env):
             reward, terms = rewards.push_reward(tcp, box, sim.goal, q, qd, a, self._prev_action, self.weights)
             distance = float(np.linalg.norm(box[:2] - sim.goal[:2]))
         self._prev_action[:] = a
-        truncated = self._k >= self.max_episode_steps
+        terminated = self.task == "push" and box_lost(box, sim.box_speed())
+        truncated = self._k >= self.max_episode_steps and not terminated
         info: dict[str, Any] = {"distance": distance, "terms": terms}
-        if truncated:
+        if self.task == "push":
+            info["box_lost"] = terminated
+        if terminated or truncated:
             metrics = ctrl.episode_metrics()
-            info.update(is_success=distance < self.success_radius, ecv=metrics.ecv, nte=metrics.nte)
-        return self._observation(q, qd), float(reward), False, truncated, info
+            info.update(is_success=not terminated and distance < self.success_radius,
+                        ecv=metrics.ecv, nte=metrics.nte)
+        return self._observation(q, qd), float(reward), terminated, truncated, info
 
     def render(self):
         if self.render_mode == "rgb_array":
@@ -163,6 +199,13 @@ class PandaEnv(gym.Env):
         position, quaternion = sim.box_pose()
         return self.builder.build(q, qd, sim.goal, box_position=position,
                                   box_yaw_rad=box_yaw(quaternion) if self.obs_spec.box_orientation else None)
+
+
+def box_lost(position: np.ndarray, speed: float) -> bool:
+    """True when the box is off the table top, lifted or flung (see the module notes)."""
+    xy = position[:2]
+    return bool(np.any(xy < BOX_AREA_LOW) or np.any(xy > BOX_AREA_HIGH) or position[2] < 0.0
+                or position[2] > BOX_MAX_HEIGHT or speed > BOX_MAX_SPEED or not np.all(np.isfinite(position)))
 
 
 def register_envs() -> None:

@@ -75,10 +75,16 @@ def summarize(results: list[EpisodeResult]) -> dict:
 
 def evaluate(model, task: str, action_space: str, profile: str = "nominal", control_hz: int = 120,
              push_episodes: int = PUSH_EVAL_EPISODES, grid_points: int = GRID_POINTS,
-             safety: bool = False, box_orientation: bool = False, progress: bool = True) -> dict:
-    """Evaluate an SB3 model (anything with ``predict``) and return figures plus episodes."""
+             safety: bool = False, box_orientation: bool = False, progress: bool = True,
+             controller_config: dict | None = None) -> dict:
+    """Evaluate an SB3 model (anything with ``predict``) and return figures plus episodes.
+
+    ``controller_config``: the settings the policy was trained with
+    (:func:`policy_node.policy_store.controller_config`); None: the controller defaults.
+    With ``safety`` the robot's torque-rate limit is on too, as deployed.
+    """
     env = PandaEnv(task, action_space, control_hz=control_hz, profile=profile, seed=0, safety=safety,
-                   box_orientation=box_orientation)
+                   box_orientation=box_orientation, controller_config=controller_config)
     act = lambda obs: model.predict(obs, deterministic=True)[0]  # noqa: E731
     if task == "reach":
         cases = [{"goal": g, "episode_seed": i} for i, g in enumerate(reach_goal_grid(grid_points))]
@@ -88,7 +94,8 @@ def evaluate(model, task: str, action_space: str, profile: str = "nominal", cont
                for c in tqdm(cases, desc=f"eval {task}/{action_space}", disable=not progress, mininterval=5.0)]
     env.close()
     summary = summarize(results)
-    summary.update(task=task, action_space=action_space, profile=profile, control_hz=control_hz, safety=safety)
+    summary.update(task=task, action_space=action_space, profile=profile, control_hz=control_hz, safety=safety,
+                   controller_config=dict(controller_config or {}))
     summary["per_episode"] = [
         {**({"goal": [round(float(x), 4) for x in c["goal"]]} if "goal" in c else {}),
          "episode_seed": int(c["episode_seed"]), "success": r.success,

@@ -31,6 +31,11 @@ def read_policy_info(model_path: Path) -> dict:
     return json.loads(info_path.read_text())
 
 
+def controller_config(info: dict) -> dict:
+    """The controller settings a policy was trained with (before they were recorded: velocity_scale 1.0)."""
+    return dict(info.get("controller_config", {"velocity_scale": 1.0}))
+
+
 def check_policy(info: dict, task: str, action_space: str, observation_spec: str) -> None:
     """Raise ValueError when a policy does not fit what the caller will feed and expect."""
     if info.get("task") != task:
@@ -54,6 +59,7 @@ def ship(run_dir: Path, evaluation: dict, root: Path = POLICY_ROOT) -> Path:
     info = {key: train[key] for key in ("task", "action_space", "seed", "steps", "control_hz", "profile",
                                         "observation_spec", "command")}
     info["profile"] = {"nominal_rotor": "nominal"}.get(info["profile"], info["profile"])  # envs.LEGACY_PROFILES
+    info["controller_config"] = controller_config(train)
     info["evaluation"] = figures
     (dest / "policy.json").write_text(json.dumps(info, indent=2) + "\n")
     manifest_path = Path(root) / "manifest.json"

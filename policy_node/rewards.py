@@ -57,7 +57,11 @@ class RewardWeights:
 
 
 REACH_WEIGHTS = RewardWeights()
-PUSH_WEIGHTS = RewardWeights(epsilon=0.07)
+# Push: the box-to-goal term outweighs resting beside the box. With r_push at 2, resting still
+# next to the box (r_dist + r_exact with its stillness bonus, about 2.8 a step) paid nearly as
+# much as pushing it to the goal (+1.4 a step, less the lost stillness bonus), and 150 k steps
+# of PPO learned to rest: 0 % success.
+PUSH_WEIGHTS = RewardWeights(epsilon=0.07, push=5.0)
 
 
 def distance_reward(distance: float, weight: float, unit: float) -> float:

@@ -51,13 +51,15 @@ def _evaluation(out_dir: Path, profile: str | None = None, refresh: bool = False
     from stable_baselines3 import PPO
 
     from policy_node.evaluation import evaluate, json_safe
+    from policy_node.policy_store import controller_config
 
     cache, model_path = out_dir / "study_eval.json", out_dir / "model.zip"
     if cache.is_file() and not refresh and cache.stat().st_mtime >= model_path.stat().st_mtime:
         return json.loads(cache.read_text())[0]
     meta = json.loads((out_dir / "train.json").read_text())
     summary = evaluate(PPO.load(model_path, device="cpu"), meta["task"], meta["action_space"],
-                       profile=profile or meta["profile"], control_hz=meta["control_hz"], progress=False)
+                       profile=profile or meta["profile"], control_hz=meta["control_hz"], progress=False,
+                       controller_config=controller_config(meta))
     summary["steps"], summary["seed"] = meta["steps"], meta["seed"]
     cache.write_text(json.dumps(json_safe([summary]), indent=1) + "\n")
     return json.loads(cache.read_text())[0]

@@ -143,10 +143,15 @@ def train(config: TrainConfig, out_dir: Path, command: str = "") -> Path:
     path = out_dir / "model.zip"
     model.save(path)
     spec = env.get_attr("obs_spec")[0]
+    controller = env.get_attr("controller")[0]
     record = {
         "task": config.task, "action_space": config.action_space, "seed": config.seed,
         "steps": int(model.num_timesteps), "control_hz": config.control_hz, "profile": config.profile,
         "observation_spec": spec.describe(), "ppo": PPO_HYPERPARAMETERS, "policy_kwargs": POLICY_KWARGS,
+        # What the controller must run for this policy (the graph and the evaluation apply it).
+        "controller_config": {"velocity_scale": float(controller.config.velocity_scale)},
+        "robot_rate_limit": bool(env.get_attr("robot_rate_limit")[0]),
+        "reward_weights": env.get_attr("weights")[0].as_dict(),
         "n_envs": config.n_envs, "wall_time_s": round(wall, 1),
         "steps_per_s": round(config.total_steps / wall, 1), "command": command,
     }

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim_bridge.profiles import DynamicsProfile
 from sim_bridge.robot_side import DEFAULT_BRAKE_DAMPING, DEFAULT_WATCHDOG_PERIOD, Event, RobotSide
 from sim_bridge.simulation import PHYSICS_DT, Episode, PandaSim
 
@@ -32,13 +33,14 @@ class Counters:
 
 
 class BridgeCore:
-    def __init__(self, task: str = "reach", profile: str = "nominal", seed: int = 0, n_obstacles: int = 1,
+    def __init__(self, task: str = "reach", profile: str | DynamicsProfile = "nominal", seed: int = 0,
+                 n_obstacles: int = 1,
                  watchdog_period: float = DEFAULT_WATCHDOG_PERIOD,
-                 brake_damping: tuple[float, ...] = DEFAULT_BRAKE_DAMPING) -> None:
+                 brake_damping: tuple[float, ...] = DEFAULT_BRAKE_DAMPING, torque_rate_limit: bool = True) -> None:
         self.profile = profile
         self.n_obstacles = n_obstacles
         self.sim = PandaSim(task, seed, profile=profile, n_obstacles=n_obstacles)
-        self.robot = RobotSide(watchdog_period, brake_damping, PHYSICS_DT)
+        self.robot = RobotSide(watchdog_period, brake_damping, PHYSICS_DT, torque_rate_limit)
         self.counters = Counters()
         self._fresh = False
 

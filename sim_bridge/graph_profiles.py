@@ -100,6 +100,8 @@ def run_params(profile: Profile, base: dict[str, Any], seed: int | None = None,
             params["policy"].get("action_space") != params["controller"].get("action_space"):
         raise ValueError("policy and controller must run the same action_space")
     nodes = [n for n in profile.nodes if n not in without]
+    if "policy" in nodes and "controller" in nodes:
+        apply_policy_controller_config(params["policy"], params["controller"], profile.task)
     if "thor_tracker" in nodes:
         tracker = params["thor_tracker"]
         if not any(tracker.get("initial_box", [0.0] * 4)):
@@ -115,6 +117,23 @@ def run_params(profile: Profile, base: dict[str, Any], seed: int | None = None,
         if node not in ("sim_bridge", RECORDER):
             params.setdefault(node, {})["use_sim_time"] = True
     return {node: params[node] for node in nodes}
+
+
+def apply_policy_controller_config(policy: dict[str, Any], controller: dict[str, Any], task: str) -> None:
+    """Run the controller with the settings the policy was trained with (its policy.json).
+
+    A setting the params file gives explicitly must agree: a policy trained for one joint
+    velocity bound acts wrongly under another, so a disagreement is an error, not an override.
+    """
+    from policy_node.policy_store import controller_config, policy_dir, read_policy_info
+
+    path = policy.get("policy_path") or str(policy_dir(policy.get("task", task),
+                                                       policy.get("action_space", "JV")) / "model.zip")
+    for key, value in controller_config(read_policy_info(Path(path))).items():
+        if key in controller and float(controller[key]) != float(value):
+            raise ValueError(f"policy {path} was trained with controller {key} {value}, "
+                             f"the params file sets {controller[key]}")
+        controller[key] = value
 
 
 def write_params(params: dict[str, Any], path: Path) -> Path:

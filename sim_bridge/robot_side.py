@@ -7,7 +7,9 @@ control box would:
 - a command that is not 7 finite numbers is rejected (never applied) and
   counted; the last valid command stays in force;
 - valid commands are clamped to ``TAU_MAX`` and rate-limited to
-  ``TAU_RATE_MAX`` (1000 N m/s, i.e. 1 N m per 1 ms step);
+  ``TAU_RATE_MAX`` (1000 N m/s, i.e. 1 N m per 1 ms step); ``torque_rate_limit=False``
+  drops the rate limit (training without the safety layer, see
+  :mod:`policy_node.envs`);
 - if no valid command arrived for ``watchdog_period`` seconds of robot time
   (the simulation clock) the arm is braked by joint damping, ``-D qd``, and
   one watchdog trip is counted; the first valid command releases the brake.
@@ -45,7 +47,7 @@ class RobotSide:
 
     def __init__(self, watchdog_period: float = DEFAULT_WATCHDOG_PERIOD,
                  brake_damping: tuple[float, ...] | np.ndarray = DEFAULT_BRAKE_DAMPING,
-                 dt: float = 0.001) -> None:
+                 dt: float = 0.001, torque_rate_limit: bool = True) -> None:
         if not watchdog_period > 0.0:
             raise ValueError(f"watchdog_period must be > 0 s, got {watchdog_period}")
         damping = np.asarray(brake_damping, dtype=float)
@@ -53,7 +55,9 @@ class RobotSide:
             raise ValueError(f"brake_damping must be {panda_limits.N_JOINTS} values >= 0, got {brake_damping}")
         self.watchdog_period = float(watchdog_period)
         self.brake_damping = damping
-        self.max_step = panda_limits.TAU_RATE_MAX * dt
+        self.max_step = panda_limits.TAU_RATE_MAX * dt if torque_rate_limit else np.inf
+        self._limit_low = panda_limits.Q_MIN + LIMIT_MARGIN
+        self._limit_high = panda_limits.Q_MAX - LIMIT_MARGIN
         self.commands_applied = 0
         self.commands_rejected = 0
         self.watchdog_trips = 0
@@ -63,9 +67,12 @@ class RobotSide:
     def reset(self) -> None:
         """A new episode: hold until the first command; nothing carried over."""
         self._command: np.ndarray | None = None
+        self._target = np.zeros(panda_limits.N_JOINTS)  # the command, clamped to TAU_MAX
+        self._settled = False  # the output has reached the target: nothing to rate-limit until the next command
         self._last_valid_time = -math.inf
         self._output = np.zeros(panda_limits.N_JOINTS)
         self._at_limit = np.zeros(panda_limits.N_JOINTS, dtype=bool)
+        self._any_at_limit = False
         self.braking = True
         self._tripped = False
 
@@ -84,6 +91,8 @@ class RobotSide:
             bad = [panda_limits.JOINT_NAMES[i] for i in np.flatnonzero(~np.isfinite(tau))]
             return f"non-finite torque (NaN/Inf) for {', '.join(bad)}"
         self._command = tau
+        self._target = np.clip(tau, -panda_limits.TAU_MAX, panda_limits.TAU_MAX)
+        self._settled = False
         self._last_valid_time = time
         self.commands_applied += 1
         return None
@@ -107,16 +116,26 @@ class RobotSide:
             # Braking is not rate limited: the real robot's brakes engage at once.
             target = -self.brake_damping * np.asarray(qd, dtype=float)
             self._output = np.clip(target, -panda_limits.TAU_MAX, panda_limits.TAU_MAX)
-        else:
-            target = np.clip(self._command, -panda_limits.TAU_MAX, panda_limits.TAU_MAX)
-            self._output = self._output + np.clip(target - self._output, -self.max_step, self.max_step)
+            self._settled = False
+        elif not self._settled:
+            # Training runs this every 1 ms step: skip the arithmetic once the target is reached.
+            diff = self._target - self._output
+            if np.abs(diff).max() <= self.max_step:
+                self._output = self._target.copy()
+                self._settled = True
+            else:
+                np.minimum(diff, self.max_step, out=diff)
+                self._output = self._output + np.maximum(diff, -self.max_step, out=diff)
         return self._output.copy(), events
 
     def check_joint_limits(self, q: np.ndarray) -> list[Event]:
         """Report each joint that reaches a limit (once, until it leaves the margin again)."""
-        at_limit = (q <= panda_limits.Q_MIN + LIMIT_MARGIN) | (q >= panda_limits.Q_MAX - LIMIT_MARGIN)
+        at_limit = (q <= self._limit_low) | (q >= self._limit_high)
+        if not self._any_at_limit and not at_limit.any():
+            return []
         new = at_limit & ~self._at_limit
         self._at_limit = at_limit
+        self._any_at_limit = bool(at_limit.any())
         events = []
         for i in np.flatnonzero(new):
             self.joint_limit_hits += 1

@@ -65,6 +65,12 @@ class Episode:
     extra: dict = field(default_factory=dict)
 
 
+def _as_slice(addresses: np.ndarray) -> slice | np.ndarray:
+    if np.all(np.diff(addresses) == 1):
+        return slice(int(addresses[0]), int(addresses[-1]) + 1)
+    return addresses
+
+
 class PandaSim:
     """A Panda scene of ``task`` advanced by :meth:`step`, one 1 ms physics step each.
 
@@ -84,6 +90,10 @@ class PandaSim:
         self.profile.apply(self.model)
         self.data = mujoco.MjData(self.model)
         self._qadr, self._dadr = arm_addresses(self.model)
+        # Slices where the addresses are contiguous (always, for the Panda): training steps the
+        # physics 1000 times per simulated second and fancy indexing costs several us a step.
+        self._qsl, self._dsl = _as_slice(self._qadr), _as_slice(self._dadr)
+        self._noiseless = self.profile.encoder_noise_q == 0.0 and self.profile.encoder_noise_qd == 0.0
         self._robot_model = PandaKinematics()  # the robot's internal (nominal) model
         self._tcp_site = self.model.site(TCP_SITE).id
         self._goal_site = self.model.site("goal").id
@@ -192,14 +202,18 @@ class PandaSim:
             tau = self._pending.popleft()
         self._tau_applied[:] = tau
         # The robot compensates gravity with its nominal model at the position it measures.
-        self.data.qfrc_applied[self._dadr] = self._tau_applied + self._robot_model.gravity(self._q_meas)
+        self.data.qfrc_applied[self._dsl] = self._tau_applied + self._robot_model.gravity(self._q_meas)
         mujoco.mj_step(self.model, self.data)
         self._measure()
 
     def _measure(self) -> None:
+        if self._noiseless:
+            self._q_meas = self.data.qpos[self._qsl].copy()
+            self._qd_meas = self.data.qvel[self._dsl].copy()
+            return
         noise_q, noise_qd = encoder_noise(self._noise_rng, self.profile, panda_limits.N_JOINTS)
-        self._q_meas = self.data.qpos[self._qadr] + noise_q
-        self._qd_meas = self.data.qvel[self._dadr] + noise_qd
+        self._q_meas = self.data.qpos[self._qsl] + noise_q
+        self._qd_meas = self.data.qvel[self._dsl] + noise_qd
 
     # --- state -------------------------------------------------------------------
     @property
@@ -251,6 +265,13 @@ class PandaSim:
         if self._box_body < 0:
             raise RuntimeError(f"the {self.task} scene has no box")
         return self.data.xpos[self._box_body].copy(), self.data.xquat[self._box_body].copy()
+
+    def box_speed(self) -> float:
+        """Linear speed of the box centre (m/s)."""
+        if self._box_body < 0:
+            raise RuntimeError(f"the {self.task} scene has no box")
+        adr = self.model.jnt_dofadr[self.model.body_jntadr[self._box_body]]
+        return float(np.linalg.norm(self.data.qvel[adr:adr + 3]))
 
     def obstacles(self) -> list[dict]:
         """Obstacles of this episode (ground truth): kind ("cuboid", "sphere", "cylinder"),

@@ -91,7 +91,7 @@ def test_jv_constant_action_reaches_the_scaled_velocity(sim):
     a = np.zeros(7)
     a[0] = 0.2
     run(sim, ctrl, a, 30)
-    assert sim.qd[0] == pytest.approx(0.2 * panda_limits.QD_MAX[0], rel=0.03)
+    assert sim.qd[0] == pytest.approx(0.2 * ctrl.config.velocity_scale * panda_limits.QD_MAX[0], rel=0.03)
     assert np.all(np.abs(sim.qd[1:]) < 0.03)
 
 
@@ -155,7 +155,8 @@ def test_oi_jv_targets_offset_the_measured_velocity(sim):
     run(sim, ctrl, a, 6)
     qd = sim.qd
     ctrl.set_action(a, sim.q, qd)
-    expected = np.clip(qd + panda_limits.QDD_MAX * a * POLICY_DT, -panda_limits.QD_MAX, panda_limits.QD_MAX)
+    bound = ctrl.config.joint_velocity_limit
+    expected = np.clip(qd + panda_limits.QDD_MAX * a * POLICY_DT, -bound, bound)
     np.testing.assert_allclose(ctrl.control_target, expected)
     assert sim.qd[3] < -0.5  # it keeps accelerating joint 4
 
@@ -169,7 +170,7 @@ def test_mi_jv_targets_integrate_clip_and_drive_the_joint(sim):
     assert sim.qd[4] == pytest.approx(0.6, abs=0.08)
     for _ in range(200):
         ctrl.set_action(a, sim.q, sim.qd)
-    assert ctrl.control_target[4] == panda_limits.QD_MAX[4]
+    assert ctrl.control_target[4] == ctrl.config.joint_velocity_limit[4]
 
 
 def test_oi_cp_moves_the_tcp_by_c_a_dt_per_step(sim):
@@ -200,7 +201,7 @@ def test_mi_cp_target_integrates_clips_to_the_box_and_is_reached(sim):
 
 def test_oi_cv_and_mi_cv_accelerate_the_tcp(sim):
     for name in ("OI_CV", "MI_CV"):
-        ctrl = start(sim, name)
+        ctrl = start(sim, name, velocity_scale=1.0)  # joints fast enough for 0.5 m/s along x
         a = np.array([1.0, 0.0, 0.0])
         positions = []
         run(sim, ctrl, a, 30, record=lambda s, c: positions.append(s.tcp_position()))

@@ -19,10 +19,11 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from ros_processes import ROOT, executable, process, wait_until
+from controller_node.config import ControllerConfig
 from sim_bridge import panda_limits, topics
 
 PARAMS = ROOT / "controller_node" / "config" / "controller.yaml"
-JV_SPEED = 0.2 * panda_limits.QD_MAX[0]
+JV_SPEED = 0.2 * ControllerConfig().joint_velocity_limit[0]  # the node's default velocity_scale
 
 
 class Probe:

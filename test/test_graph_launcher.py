@@ -100,3 +100,26 @@ def test_bad_configuration_is_refused(tmp_path):
         GraphLauncher([NodeSpec("a", ["true"]), NodeSpec("a", ["true"])], None, tmp_path)
     with pytest.raises(FileNotFoundError):
         GraphLauncher([NodeSpec("a", ["true"])], tmp_path / "missing.yaml", tmp_path)
+
+
+def test_the_controller_runs_with_the_velocity_bound_its_policy_was_trained_with(tmp_path):
+    import json
+    import shutil
+
+    from policy_node.policy_store import policy_dir
+    from sim_bridge.graph_profiles import default_params_file, load_params, profile_by_name, run_params
+
+    shipped = policy_dir("reach", "JV")
+    trained_at = json.loads((shipped / "policy.json").read_text())["controller_config"]["velocity_scale"]
+    base = load_params(default_params_file("reach"))
+    assert run_params(profile_by_name("reach"), base)["controller"]["velocity_scale"] == trained_at
+    other = tmp_path / "policy"
+    shutil.copytree(shipped, other)
+    info = json.loads((other / "policy.json").read_text())
+    info["controller_config"] = {"velocity_scale": 0.25}
+    (other / "policy.json").write_text(json.dumps(info))
+    base["policy"]["policy_path"] = str(other / "model.zip")
+    assert run_params(profile_by_name("reach"), base)["controller"]["velocity_scale"] == 0.25
+    base["controller"]["velocity_scale"] = 0.5
+    with pytest.raises(ValueError, match="trained with controller velocity_scale 0.25"):
+        run_params(profile_by_name("reach"), base)

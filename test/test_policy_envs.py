@@ -112,3 +112,40 @@ def test_profile_names():
         resolve_profile("nope")
     with pytest.raises(ValueError, match="action space"):
         PandaEnv("reach", "XYZ")
+
+
+def test_training_runs_without_the_torque_rate_limit_and_safety_brings_it():
+    assert PandaEnv("reach", "JV", seed=0).core.robot.max_step == np.inf
+    assert PandaEnv("reach", "JV", seed=0, safety=True).core.robot.max_step == pytest.approx(1.0)
+    assert PandaEnv("reach", "JV", seed=0, robot_rate_limit=True).core.robot.max_step == pytest.approx(1.0)
+
+
+def test_rate_limited_training_torques_change_by_at_most_1_nm_per_ms():
+    env = PandaEnv("reach", "JV", seed=0, robot_rate_limit=True)
+    env.reset(seed=1)
+    applied = []
+    step = env.core.sim.step
+    env.core.sim.step = lambda tau: (applied.append(np.array(tau)), step(tau))
+    for a in (np.ones(7), -np.ones(7), np.ones(7)):
+        env.step(a)
+    assert np.max(np.abs(np.diff(np.array(applied), axis=0))) <= 1.0 + 1e-9
+
+
+def test_a_push_episode_ends_as_a_failure_when_the_box_leaves_the_table():
+    env = PandaEnv("push", "JV", seed=0)
+    env.reset(options={"episode_seed": 3})
+    *_, terminated, truncated, info = env.step(np.zeros(7))
+    assert not terminated and not info["box_lost"]
+    adr = env.sim.model.jnt_qposadr[env.sim.model.body_jntadr[env.sim.model.body("box").id]]
+    env.sim.data.qpos[adr:adr + 3] = [1.3, 0.0, 0.5]  # beyond the table's edge, falling
+    *_, terminated, truncated, info = env.step(np.zeros(7))
+    assert terminated and not truncated
+    assert info["box_lost"] and info["is_success"] is False
+
+
+def test_box_lost_catches_a_flung_box():
+    from policy_node.envs import box_lost
+    assert not box_lost(np.array([0.5, 0.0, 0.03]), 0.2)
+    assert box_lost(np.array([0.5, 0.0, 0.03]), 40.0)
+    assert box_lost(np.array([0.5, 0.0, 0.6]), 0.0)
+    assert box_lost(np.array([np.nan, 0.0, 0.03]), 0.0)

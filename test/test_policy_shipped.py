@@ -7,7 +7,7 @@ import pytest
 
 from controller_node.action_spaces import ACTION_SPACES
 from policy_node.evaluation import reach_goal_grid, run_episode
-from policy_node.policy_store import MANIFEST, POLICY_ROOT, check_policy, read_policy_info
+from policy_node.policy_store import MANIFEST, POLICY_ROOT, check_policy, controller_config, read_policy_info
 
 # The centre of the 27-goal evaluation grid and four of its neighbours (x at the near edge,
 # z at both edges, y at the left edge). The policy's figures over the whole grid are in the
@@ -37,7 +37,8 @@ def test_shipped_jv_reach_policy_reaches_grid_goals():
     info = read_policy_info(path)
     check_policy(info, "reach", "JV", "reach")
     model = PPO.load(path, device="cpu")
-    env = PandaEnv("reach", "JV", control_hz=info["control_hz"], profile=info["profile"], seed=0)
+    env = PandaEnv("reach", "JV", control_hz=info["control_hz"], profile=info["profile"], seed=0,
+                   controller_config=controller_config(info))
     grid = reach_goal_grid()
     act = lambda obs: model.predict(obs, deterministic=True)[0]  # noqa: E731
     distances = []

@@ -142,6 +142,20 @@ def test_robot_side_clamps_to_the_panda_limits_and_limits_the_rate():
     assert np.all(np.abs(outputs) <= panda_limits.TAU_MAX)
 
 
+def test_robot_side_without_the_rate_limit_still_clamps_and_a_new_command_restarts_the_slew():
+    free = RobotSide(torque_rate_limit=False)
+    free.submit([500.0, -500.0, 5.0, 0, 0, 0, 0], 0.0)
+    out = free.torque(0.0, np.zeros(7))[0]
+    np.testing.assert_allclose(out, np.clip([500.0, -500.0, 5.0, 0, 0, 0, 0],
+                                            -panda_limits.TAU_MAX, panda_limits.TAU_MAX))
+    limited = RobotSide()
+    limited.submit([3.0] * 7, 0.0)
+    outs = [limited.torque(k * 1e-3, np.zeros(7))[0] for k in range(5)]
+    np.testing.assert_allclose(outs[2], 3.0)  # settled on the target after 3 steps of 1 N m
+    limited.submit([-2.0] * 7, 5e-3)  # a new command after settling is rate limited again
+    np.testing.assert_allclose(limited.torque(5e-3, np.zeros(7))[0], 2.0)
+
+
 def test_watchdog_brakes_by_damping_and_releases_when_commands_return():
     robot = RobotSide(watchdog_period=0.02)
     robot.submit([0.0] * 7, 0.0)

@@ -9,7 +9,7 @@ controller:
     stiffness: [600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0]   # N m/rad (libfranka example)
     damping: [50.0, 50.0, 50.0, 50.0, 30.0, 25.0, 15.0]           # N m s/rad
     c: [0.0]                    # delta constant; [0.0] = default (bound of the derivative of v)
-    velocity_scale: 1.0         # JV/CV joint velocity bound = velocity_scale * QD_MAX
+    velocity_scale: 0.5         # JV/CV joint velocity bound = velocity_scale * QD_MAX
     workspace_low: [0.20, -0.45, 0.02]   # m, CP target box (world frame)
     workspace_high: [0.80, 0.45, 0.70]
     max_linear_speed: 0.5       # m/s, CV bound per axis and CP speed clip
