@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from controller_node.action_spaces import ACTION_SPACES
+from policy_node.timing import DEFAULT_CONTROL_HZ
 
 ROOT = Path(__file__).resolve().parent.parent
 RUNS = ROOT / "runs" / "policy"
@@ -24,7 +25,9 @@ def run_dir(task: str, space: str, seed: int, runs: Path = RUNS) -> Path:
 
 def _task_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--task", choices=("reach", "push"), default="reach")
-    p.add_argument("--control-hz", type=int, default=120, help="controller rate in training (120 as the thesis; up to 1000)")
+    p.add_argument("--control-hz", type=int, default=DEFAULT_CONTROL_HZ,
+                   help="controller rate in training (240; the thesis's 120 is unstable here, see policy_node.envs; "
+                        "up to 1000)")
     p.add_argument("--profile", default="nominal", help="simulator profile (nominal, gap)")
 
 

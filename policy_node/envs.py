@@ -11,7 +11,7 @@ torque-rate limit at every 1 ms step). The action space one of
 node), the reward :mod:`policy_node.rewards` (thesis B.1).
 
 Rates: the policy acts at ``policy_hz`` (60), the controller computes torques
-at ``control_hz`` (120 as in the thesis; up to 1000, the robot's rate), the
+at ``control_hz`` (240 by default; up to 1000, the robot's rate), the
 physics runs at 1 kHz; see :mod:`policy_node.timing` for the exact split.
 The safety layer (low-pass, rate limiter) is off in training, as in the thesis
 (it breaks the Markov property); ``safety=True`` turns it on for evaluation.
@@ -22,6 +22,14 @@ new JV target (D Δqd ≈ 50 N m) are slewed over tens of ms, and the slewed loo
 is unstable (measured: random exploration actions drove joints to 40-65 rad/s
 with the limit, 2.4 rad/s without it). Training as in the thesis, deployed
 with both, is what ``policy_eval --safety`` measures.
+
+The thesis runs its simulated controller at 120 Hz; here the explicit
+impedance law held for 8.3 ms is unstable in low postures: with the hand near
+the table (shoulder joint 2 near 0) joints 1 and 3 turn against each other, a
+mode of little inertia, and D dt / I exceeds the discrete-time bound of 2
+(measured: zero action from the push start posture, joints 1 and 3 at 3 rad/s
+within 1 s at 120 Hz, still at 240 Hz and above). Training therefore runs the
+controller at 240 Hz (``DEFAULT_CONTROL_HZ``); the robot runs it at 1 kHz.
 
 Joint velocity spaces act within ``velocity_scale`` x QD_MAX (the controller
 default, 0.5: the thesis tuned "velocity limits that allow for safe transfer";
@@ -63,7 +71,7 @@ import numpy as np
 from controller_node.action_spaces import ACTION_SPACES, make_controller
 from policy_node import rewards
 from policy_node.observation import OBSERVATION_BOUND, ObservationBuilder, ObservationSpec, box_yaw
-from policy_node.timing import boundary, check_rates
+from policy_node.timing import DEFAULT_CONTROL_HZ, boundary, check_rates
 from sim_bridge.bridge_core import BridgeCore
 from sim_bridge.profiles import DynamicsProfile, profile_by_name
 
@@ -86,7 +94,7 @@ def resolve_profile(name: str) -> DynamicsProfile:
 class PandaEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 60}
 
-    def __init__(self, task: str = "reach", action_space: str = "JV", control_hz: int = 120,
+    def __init__(self, task: str = "reach", action_space: str = "JV", control_hz: int = DEFAULT_CONTROL_HZ,
                  policy_hz: int = 60, profile: str = TRAINING_PROFILE, seed: int | None = None,
                  max_episode_steps: int | None = None, safety: bool = False,
                  box_orientation: bool = False, success_radius: float = SUCCESS_RADIUS,
@@ -169,7 +177,8 @@ class PandaEnv(gym.Env):
             distance = float(np.linalg.norm(tcp - sim.goal))
         else:
             box = sim.box_pose()[0]
-            reward, terms = rewards.push_reward(tcp, box, sim.goal, q, qd, a, self._prev_action, self.weights)
+            reward, terms = rewards.push_reward(tcp, box, sim.goal, q, qd, a, self._prev_action, self.weights,
+                                                sim.episode.q0)
             distance = float(np.linalg.norm(box[:2] - sim.goal[:2]))
         self._prev_action[:] = a
         terminated = self.task == "push" and box_lost(box, sim.box_speed())

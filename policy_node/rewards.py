@@ -4,7 +4,7 @@
     r_dist   = λ_r / (1 + ||s - g||²)
     r_exact  = 1(||s - g|| < ε) (λ_ε + 1 / (1 + 100 ||qd||²))
     r_vel    = λ_q ||qd||²
-    r_neutral= λ_n ||q_def - q||
+    r_neutral= λ_n ||q_def - q||   (q_def: the episode's start posture)
     r_limit  = λ_l Σ_joints,limits exp(-30 (q - q_lim)²)
     r_smooth = λ_s ||a_t - a_{t-1}||
 
@@ -82,12 +82,14 @@ def limit_penalty(q: np.ndarray, weight: float) -> float:
 
 
 def penalties(q: np.ndarray, qd: np.ndarray, action: np.ndarray, previous_action: np.ndarray,
-              w: RewardWeights) -> dict[str, float]:
+              w: RewardWeights, q_default: np.ndarray | None = None) -> dict[str, float]:
+    """``q_default``: the posture r_neutral pulls to (the episode's start posture; Q_NEUTRAL if None)."""
+    q_default = panda_limits.Q_NEUTRAL if q_default is None else q_default
     da = action - previous_action
     return {
         "vel": w.velocity * float(qd @ qd),
         "smooth": w.smooth * float(np.sqrt(da @ da)),
-        "neutral": w.neutral * float(np.linalg.norm(panda_limits.Q_NEUTRAL - q)),
+        "neutral": w.neutral * float(np.linalg.norm(q_default - q)),
         "limit": limit_penalty(q, w.limit),
     }
 
@@ -105,13 +107,14 @@ def reach_reward(tcp: np.ndarray, goal: np.ndarray, q: np.ndarray, qd: np.ndarra
 
 def push_reward(tcp: np.ndarray, box: np.ndarray, goal: np.ndarray, q: np.ndarray, qd: np.ndarray,
                 action: np.ndarray, previous_action: np.ndarray,
-                w: RewardWeights = PUSH_WEIGHTS) -> tuple[float, dict[str, float]]:
-    """(reward, terms) for one pushing step (``goal``: the box goal)."""
+                w: RewardWeights = PUSH_WEIGHTS, q_default: np.ndarray | None = None
+                ) -> tuple[float, dict[str, float]]:
+    """(reward, terms) for one pushing step (``goal``: the box goal; ``q_default`` as in :func:`penalties`)."""
     to_box = float(np.linalg.norm(tcp - box))
     box_to_goal = float(np.linalg.norm(box[:2] - goal[:2]))
     terms = {"dist": distance_reward(to_box, w.reach, w.distance_unit),
              "exact": exact_reward(to_box, qd, w),
              "push": distance_reward(box_to_goal, w.push, w.distance_unit)}
-    terms.update({k: -v for k, v in penalties(q, qd, action, previous_action, w).items()})
+    terms.update({k: -v for k, v in penalties(q, qd, action, previous_action, w, q_default).items()})
     terms["col"] = -w.collision * float(tcp[2] < TABLE_COLLISION_HEIGHT)
     return float(sum(terms.values())), terms

@@ -14,6 +14,8 @@ own clock.
 from __future__ import annotations
 
 PHYSICS_HZ = 1000
+# The training controller rate (the thesis: 120 Hz, unstable here in low postures; policy_node.envs).
+DEFAULT_CONTROL_HZ = 240
 
 
 def boundary(index: int, rate_hz: int) -> int:

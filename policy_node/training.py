@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from policy_node.timing import DEFAULT_CONTROL_HZ
+
 HIDDEN_UNITS = 64
 N_ENVS = 4
 PPO_HYPERPARAMETERS = {
@@ -51,7 +53,7 @@ class TrainConfig:
     action_space: str = "JV"
     seed: int = 0
     total_steps: int = 100_000
-    control_hz: int = 120
+    control_hz: int = DEFAULT_CONTROL_HZ
     profile: str = "nominal"
     n_envs: int = N_ENVS
     checkpoint_every: int = 50_000

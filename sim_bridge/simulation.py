@@ -49,6 +49,11 @@ PUSH_GOAL_HIGH = np.array([0.70, 0.25])
 MIN_PUSH_DISTANCE = 0.10
 BOX_MASS_RANGE = (0.2, 0.6)  # kg
 BOX_FRICTION_RANGE = (0.3, 0.8)  # sliding friction coefficient
+# Push episodes start with the hand low behind the box region, pointing down as in Q_NEUTRAL:
+# TCP at (0.35, 0, 0.15) m (damped least-squares IK from Q_NEUTRAL, orientation kept, joint 4
+# 0.19 rad from its limit). From Q_NEUTRAL (TCP 0.49 m high) 400 k steps of PPO learned to move
+# away from the box rather than find it (the thesis's real robot also started its pushes at the box).
+PUSH_Q0 = np.array([0.0, -0.2330, 0.0, -2.8806, 0.0, 2.6476, 0.7854])
 
 
 @dataclass
@@ -127,7 +132,9 @@ class PandaSim:
         seed = int(self.episode.seed + 1 if seed is None else seed)
         rng = np.random.default_rng(seed)
         mujoco.mj_resetData(self.model, self.data)
-        q0 = np.array(panda_limits.Q_NEUTRAL if q0 is None else q0, dtype=float)
+        if q0 is None:
+            q0 = PUSH_Q0 if self.task == "push" else panda_limits.Q_NEUTRAL
+        q0 = np.array(q0, dtype=float)
         self.data.qpos[self._qadr] = q0
         episode = Episode(task=self.task, seed=seed, goal=np.zeros(3), q0=q0.copy())
         if self.task == "reach":
