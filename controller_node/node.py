@@ -16,6 +16,7 @@ import numpy as np
 from controller_node.config import ControllerConfig, DEFAULT_DAMPING, DEFAULT_STIFFNESS, DEFAULT_WORKSPACE_HIGH, \
     DEFAULT_WORKSPACE_LOW
 from controller_node.loop import ControlLoop, LoopSettings, TickResult
+from controller_node.policy_barrier import PolicyBarrier
 from sim_bridge import panda_limits, topics
 
 USAGE = """usage: controller [--help] [--ros-args --params-file controller.yaml -p name:=value ...]
@@ -37,6 +38,8 @@ ROS parameters (defaults in controller_node/config/controller.yaml):
   rate_limiter        ruckig | libfranka     lowpass_cutoff   Hz (5.0)
   action_timeout      s (0.1): hold position without a fresh action
   joint_state_timeout s (0.02): publish no torque without a fresh joint state
+  lockstep_policy_barrier  true: in lockstep, wait at each policy step for its action
+                      (controller_node.policy_barrier)   policy_barrier_timeout  s of wall time (0.5)
   state_publish_divider  publish /controller/state every N ticks (1)
 """
 
@@ -64,6 +67,8 @@ PARAMETERS: dict[str, object] = {
     "action_timeout": 0.1,
     "joint_state_timeout": 0.02,
     "state_publish_divider": 1,
+    "lockstep_policy_barrier": False,
+    "policy_barrier_timeout": 0.5,
 }
 
 
@@ -88,10 +93,15 @@ def settings_from_parameters(values: dict) -> tuple[LoopSettings, int]:
         joint_state_timeout=float(values["joint_state_timeout"]), config=config)
     # Fails now, not at the first tick: the space's c must fit its dimension.
     ControlLoop(settings)
+    PolicyBarrier(settings.policy_rate, float(values["policy_barrier_timeout"]))
     divider = int(values["state_publish_divider"])
     if divider < 1:
         raise ValueError(f"state_publish_divider must be >= 1, got {divider}")
     return settings, divider
+
+
+def _seconds(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
 
 
 def _make_node(rclpy_node_cls):
@@ -109,6 +119,9 @@ def _make_node(rclpy_node_cls):
             self.settings, self.divider = settings_from_parameters(values)
             self.loop = ControlLoop(self.settings)
             self.lockstep = self.settings.mode == "lockstep"
+            self.barrier = (PolicyBarrier(self.settings.policy_rate, float(values["policy_barrier_timeout"]))
+                            if self.lockstep and bool(values["lockstep_policy_barrier"]) else None)
+            self._held = None  # the joint state whose tick waits at the barrier
             self.torque_pub = self.create_publisher(
                 JointTorqueCommand, topics.TORQUE_COMMAND.name, topics.qos_for(topics.TORQUE_COMMAND))
             self.state_pub = self.create_publisher(
@@ -144,14 +157,33 @@ def _make_node(rclpy_node_cls):
             if error:
                 self.get_logger().error(error, throttle_duration_sec=1.0)
             elif self.lockstep:
+                if self.barrier is not None and self.barrier.hold(_seconds(msg.header.stamp), time.monotonic()):
+                    self._held = msg
+                    return
                 self._tick()
 
         def _on_action(self, msg) -> None:
             error = self.loop.action(msg.action_space, msg.data, self._action_clock())
             if error:
                 self.get_logger().error(f"{error} (seq {msg.seq})")
+            elif self.barrier is not None and self.barrier.action(_seconds(msg.header.stamp)):
+                self._release()
+
+        def _release(self) -> None:
+            held, self._held = self._held, None
+            if held is not None:
+                # The sim is still at this state (it waits for our torque): it is fresh.
+                self.loop.joint_state(held.name, held.position, held.velocity, time.monotonic())
+                self._tick()
 
         def _watchdog(self) -> None:
+            if self.barrier is not None and self.barrier.waiting:
+                if self.barrier.expired(time.monotonic()):
+                    self.get_logger().warn(
+                        f"no policy action for {self.barrier.timeout:g} s at a policy step: going on "
+                        f"without it (barrier off until the next action; {self.barrier.timeouts} so far)")
+                    self._release()
+                return
             if self.loop.joint_state_stale(time.monotonic()):
                 self._tick()
 

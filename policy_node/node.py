@@ -95,6 +95,7 @@ def _make_node():
             # advances in wall time (rclpy's sim-time timer skips periods under load);
             # the timer then only covers what no joint state triggers (stale inputs).
             self._sim_time = bool(self.get_parameter("use_sim_time").value)
+            self._state_stamp = 0.0
             self.create_timer(1.0 / rate, self.on_timer)
             info = self.runtime.info
             self.get_logger().info(
@@ -103,7 +104,12 @@ def _make_node():
                 f"publishing {POLICY_ACTION.name} at {rate:g} Hz")
 
         def _now(self) -> float:
-            return self.get_clock().now().nanoseconds * 1e-9
+            now = self.get_clock().now().nanoseconds * 1e-9
+            # On sim time the latest joint state's stamp counts as "now" even where /clock,
+            # another topic, has not caught up: the step a joint state starts is then decided
+            # on that state, and the action carries its stamp (the controller's lockstep
+            # barrier waits for exactly that, controller_node.policy_barrier).
+            return max(now, self._state_stamp) if self._sim_time else now
 
         def _drop(self, what: str, reason: str) -> None:
             self.dropped += 1
@@ -127,6 +133,10 @@ def _make_node():
                 self._drop("joint state", str(e))
                 return
             if self._sim_time:
+                stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+                if stamp < self._state_stamp - 1.0:
+                    self._state_stamp = stamp  # sim time went back by more than a resend: a new simulation
+                self._state_stamp = max(self._state_stamp, stamp)
                 self.on_timer()
 
         def _check_frame(self, frame: str) -> None:
@@ -175,7 +185,7 @@ def _make_node():
                 self.get_logger().info("inputs fresh: publishing actions")
                 self._quiet_reason = None
             msg = PolicyAction()
-            msg.header.stamp = self.get_clock().now().to_msg()
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(round(now * 1e9)), 1_000_000_000)
             msg.header.frame_id = WORLD_FRAME
             msg.action_space = self.config.action_space
             msg.data = action.tolist()

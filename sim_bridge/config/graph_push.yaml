@@ -20,9 +20,11 @@ controller:
     action_space: JV
     mode: lockstep            # one tick per joint state (1 kHz of sim time)
     policy_rate: 60.0
-    safety_layer: false
+    safety_layer: true        # deployment: low-pass + rate limiter (the robot limits the torque rate)
     action_timeout: 0.1
     joint_state_timeout: 0.02
+    lockstep_policy_barrier: true  # sim time waits at each policy step for its action
+    policy_barrier_timeout: 0.5    # s of wall time; then on without it (a dead policy)
 policy:
   ros__parameters:
     policy_path: ""           # "" = the shipped policy of task/action_space
