@@ -302,7 +302,7 @@ class BagReader:
                 sel = (goals.bag_t >= lo) & (goals.bag_t < hi)
                 if sel.any():
                     goal = goals.xyz[sel][-1]
-            event = resets[k][1]
+            event = resets[k][1] if k < len(resets) else None  # a bag without any reset event
             task = event.task if event is not None and event.task else status_task
             seed = int(event.seed) if event is not None else None
             episodes.append(Episode(len(episodes), task, seed, profile, goal, ep_js, ep_actions, ep_ctrl,

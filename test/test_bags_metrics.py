@@ -159,6 +159,24 @@ def test_episodes_are_cut_at_resets_and_drop_late_states_of_the_previous_one(tmp
     assert [len(e.actions) for e in episodes] == [2, 2]
 
 
+def test_a_bag_without_reset_events_is_one_episode(tmp_path):
+    store = typestore()
+    T = store.types
+    with DurableWriter(tmp_path / "one", "sqlite3") as w:
+        c = {t.name: w.add_connection(t.name, t.type) for t in (topics.JOINT_STATES, topics.POLICY_ACTION)}
+        for k in range(10):
+            header = T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=0, nanosec=k * 1_000_000),
+                                               frame_id="")
+            w.serialize_and_write(c[topics.JOINT_STATES.name], (k + 1) * 1_000_000, T["sensor_msgs/msg/JointState"](
+                header=header, name=[], position=np.zeros(7), velocity=np.zeros(7), effort=np.zeros(0)))
+            w.serialize_and_write(c[topics.POLICY_ACTION.name], (k + 1) * 1_000_000 + 1, T["msg_defs/msg/PolicyAction"](
+                header=header, action_space="JV", data=np.zeros(7), seq=k))
+    with BagReader(tmp_path / "one") as reader:
+        episodes = reader.episodes()
+    assert len(episodes) == 1 and episodes[0].seed is None
+    assert len(episodes[0].joint_states) == 10 and len(episodes[0].actions) == 10
+
+
 def test_the_command_writes_json_and_markdown(install_dir, recorded, tmp_path):
     bag, online = recorded[("JV", "gap")]
     out_json, out_md = tmp_path / "m.json", tmp_path / "m.md"
