@@ -122,6 +122,7 @@ def _make_node(rclpy_node_cls):
             self.barrier = (PolicyBarrier(self.settings.policy_rate, float(values["policy_barrier_timeout"]))
                             if self.lockstep and bool(values["lockstep_policy_barrier"]) else None)
             self._held = None  # the joint state whose tick waits at the barrier
+            self._state_stamp = None
             self.torque_pub = self.create_publisher(
                 JointTorqueCommand, topics.TORQUE_COMMAND.name, topics.qos_for(topics.TORQUE_COMMAND))
             self.state_pub = self.create_publisher(
@@ -140,7 +141,11 @@ def _make_node(rclpy_node_cls):
             self._last_compute = 0.0
             self._was_stale = True
             if self.lockstep:
-                self.create_timer(self.settings.joint_state_timeout / 2, self._watchdog)
+                # Wall time: on sim time a ROS-clock timer stops with the clock, and a stalled
+                # sim or a policy barrier wait is exactly when this must run.
+                from rclpy.clock import Clock, ClockType
+                self.create_timer(self.settings.joint_state_timeout / 2, self._watchdog,
+                                  clock=Clock(clock_type=ClockType.STEADY_TIME))
             else:
                 self.create_timer(self.settings.control_dt, self._tick)
             self.get_logger().info(
@@ -157,6 +162,7 @@ def _make_node(rclpy_node_cls):
             if error:
                 self.get_logger().error(error, throttle_duration_sec=1.0)
             elif self.lockstep:
+                self._state_stamp = msg.header.stamp
                 if self.barrier is not None and self.barrier.hold(_seconds(msg.header.stamp), time.monotonic()):
                     self._held = msg
                     return
@@ -201,7 +207,10 @@ def _make_node(rclpy_node_cls):
                 else:
                     self.get_logger().info("joint states back: holding the measured position")
                 self._was_stale = result.joint_state_stale
-            stamp = self.get_clock().now().to_msg()
+            # Lockstep: stamped with the joint state the tick computed from (its sim time; /clock,
+            # another topic, may lag it). Realtime: the node clock.
+            stamp = self._state_stamp if self.lockstep and self._state_stamp is not None \
+                else self.get_clock().now().to_msg()
             if result.effort is not None:
                 self._seq += 1
                 msg = self._torque_msg

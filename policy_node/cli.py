@@ -41,12 +41,21 @@ def train_main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, default=1, help="torch threads (1 on the shared machine)")
     p.add_argument("--box-orientation", action="store_true", help="push: observe the box yaw (ground truth only)")
     p.add_argument("--resume", action="store_true", help="continue the run's model.zip for --steps more steps")
+    p.add_argument("--ppo", nargs="+", default=[], metavar="NAME=VALUE",
+                   help="override PPO hyperparameters (training.PPO_HYPERPARAMETERS), e.g. gamma=0.99")
     args = p.parse_args(argv)
-    from policy_node.training import TrainConfig, train
+    from policy_node.training import PPO_HYPERPARAMETERS, TrainConfig, train
+
+    ppo = {}
+    for item in args.ppo:
+        name, _, value = item.partition("=")
+        if name not in PPO_HYPERPARAMETERS or not value:
+            p.error(f"--ppo {item!r}: expected NAME=VALUE with NAME one of {', '.join(PPO_HYPERPARAMETERS)}")
+        ppo[name] = type(PPO_HYPERPARAMETERS[name])(float(value))
 
     config = TrainConfig(task=args.task, action_space=args.space, seed=args.seed, total_steps=args.steps,
                          control_hz=args.control_hz, profile=args.profile, threads=args.threads,
-                         box_orientation=args.box_orientation, resume=args.resume)
+                         box_orientation=args.box_orientation, resume=args.resume, ppo=ppo)
     out = args.out or run_dir(args.task, args.space, args.seed)
     command = "policy_train " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
     path = train(config, out, command=command)

@@ -60,6 +60,7 @@ class TrainConfig:
     threads: int = 1
     box_orientation: bool = False
     resume: bool = False  # continue the run's model.zip for total_steps more steps
+    ppo: dict = field(default_factory=dict)  # overrides of PPO_HYPERPARAMETERS
     env_kwargs: dict = field(default_factory=dict)
 
     def env_settings(self) -> dict:
@@ -129,14 +130,14 @@ def train(config: TrainConfig, out_dir: Path, command: str = "") -> Path:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     env = VecNormalize(make_vec_env(config, config.seed), norm_obs=False, norm_reward=True,
-                       gamma=PPO_HYPERPARAMETERS["gamma"])
+                       gamma={**PPO_HYPERPARAMETERS, **config.ppo}["gamma"])
     previous = json.loads((out_dir / "train.json").read_text()) if config.resume else None
     if previous is not None:
         # The reward normalisation statistics restart; the network and optimiser continue.
         model = PPO.load(out_dir / "model.zip", env=env, device="cpu")
     else:
         model = PPO("MlpPolicy", env, seed=config.seed, verbose=0, device="cpu",
-                    policy_kwargs=POLICY_KWARGS, **PPO_HYPERPARAMETERS)
+                    policy_kwargs=POLICY_KWARGS, **{**PPO_HYPERPARAMETERS, **config.ppo})
     model.set_logger(configure(str(out_dir), ["csv", "tensorboard"]))
     start = time.time()
     model.learn(total_timesteps=config.total_steps, callback=_callbacks(out_dir, config),
@@ -144,25 +145,31 @@ def train(config: TrainConfig, out_dir: Path, command: str = "") -> Path:
     wall = time.time() - start
     path = out_dir / "model.zip"
     model.save(path)
-    spec = env.get_attr("obs_spec")[0]
-    controller = env.get_attr("controller")[0]
-    record = {
-        "task": config.task, "action_space": config.action_space, "seed": config.seed,
-        "steps": int(model.num_timesteps), "control_hz": config.control_hz, "profile": config.profile,
-        "observation_spec": spec.describe(), "ppo": PPO_HYPERPARAMETERS, "policy_kwargs": POLICY_KWARGS,
-        # What the controller must run for this policy (the graph and the evaluation apply it).
-        "controller_config": {"velocity_scale": float(controller.config.velocity_scale)},
-        "robot_rate_limit": bool(env.get_attr("robot_rate_limit")[0]),
-        "reward_weights": env.get_attr("weights")[0].as_dict(),
-        "n_envs": config.n_envs, "wall_time_s": round(wall, 1),
-        "steps_per_s": round(config.total_steps / wall, 1), "command": command,
-    }
+    record = training_record(config, env, int(model.num_timesteps), wall, command)
     if previous is not None:
         record["command"] = f"{previous['command']} && {command}"
         record["wall_time_s"] = round(previous["wall_time_s"] + wall, 1)
     (out_dir / "train.json").write_text(json.dumps(record, indent=2) + "\n")
     env.close()
     return path
+
+
+def training_record(config: TrainConfig, env, steps: int, wall: float, command: str) -> dict:
+    """``train.json``: what ran, with which settings; what the policy needs to be deployed."""
+    spec = env.get_attr("obs_spec")[0]
+    controller = env.get_attr("controller")[0]
+    return {
+        "task": config.task, "action_space": config.action_space, "seed": config.seed,
+        "steps": int(steps), "control_hz": config.control_hz, "profile": config.profile,
+        "observation_spec": spec.describe(), "ppo": {**PPO_HYPERPARAMETERS, **config.ppo},
+        "policy_kwargs": POLICY_KWARGS,
+        # What the controller must run for this policy (the graph and the evaluation apply it).
+        "controller_config": {"velocity_scale": float(controller.config.velocity_scale)},
+        "robot_rate_limit": bool(env.get_attr("robot_rate_limit")[0]),
+        "reward_weights": env.get_attr("weights")[0].as_dict(),
+        "n_envs": config.n_envs, "wall_time_s": round(wall, 1),
+        "steps_per_s": round(steps / wall, 1) if wall > 0 else None, "command": command,
+    }
 
 
 def read_episodes(out_dir: Path) -> tuple[np.ndarray, np.ndarray]:

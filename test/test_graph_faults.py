@@ -58,8 +58,11 @@ def test_a_stalled_sim_stops_the_controller_commanding(tmp_path):
             try:
                 time.sleep(0.5)  # commands already in flight arrive
                 stale_at = len(observer.get(topics.TORQUE_COMMAND))
+                states_from = len(observer.get(topics.CONTROLLER_STATE))
                 time.sleep(1.5)
                 commands_while_stale = len(observer.get(topics.TORQUE_COMMAND)) - stale_at
+                reported_stale = any(m.joint_state_stale for _, _, m in
+                                     observer.get(topics.CONTROLLER_STATE)[states_from:])
             finally:
                 os.killpg(sim.pid, signal.SIGCONT)
             resumed_from = len(observer.get(topics.TORQUE_COMMAND))
@@ -69,9 +72,9 @@ def test_a_stalled_sim_stops_the_controller_commanding(tmp_path):
             assert set(launcher.running) == {"sim_bridge", "controller"}
     finally:
         observer.close()
-    # On sim time the controller's joint-state watchdog timer stops with /clock, so its
-    # joint_state_stale flag is not raised here; what matters is that it commands nothing.
     assert commands_while_stale == 0, "the controller kept commanding a robot it no longer hears"
+    # Its joint-state watchdog runs on wall time, so it reports the stall though /clock stopped.
+    assert reported_stale, "the controller did not report the missing joint states"
 
 
 def test_malformed_messages_are_rejected_counted_and_every_node_keeps_running(tmp_path):
@@ -148,9 +151,6 @@ def test_a_sigkilled_recorder_leaves_a_bag_readable_to_its_last_second(tmp_path)
     assert np.all(np.diff(states.t) >= 0), "a repaired bag must read in order"
 
 
-@pytest.mark.xfail(strict=True, reason="the shipped reach JV policy drives the arm into its joint limits on the "
-                   "graph (no torque-rate limit in training, README ## graph), so the arm is still moving "
-                   "fast when the policy is killed")
 def test_a_killed_policy_makes_the_controller_hold_and_the_episode_resumes(tmp_path):
     overrides = {"policy": {"policy_path": str(policy_path("reach"))}}
     observer = Observer([topics.POLICY_ACTION, topics.CONTROLLER_STATE, topics.GT_EE_POSE])

@@ -18,14 +18,6 @@ def _types(observer: Observer) -> dict[str, str]:
     return {name: types[0] for name, types in observer.node.get_topic_names_and_types()}
 
 
-# Why the shipped reach JV policy fails on the graph (README ## graph): the robot side's 1000 N m/s
-# torque-rate limit (as on the real Panda) is absent from its training environment. The policy's
-# action rate (41-50 per sim second measured, not 60) depends on the load, so it is reported there,
-# not asserted.
-POLICY_GAP = ("the shipped reach JV policy was trained without the robot side's torque-rate limit "
-              "(README ## graph)")
-
-
 @pytest.fixture(scope="module")
 def reach_run(tmp_path_factory):
     """One reach episode through the graph (camera on), observed; shared by the tests below."""
@@ -69,7 +61,12 @@ def test_reach_graph_sensor_rates_in_sim_time(reach_run):
     assert sim_rate(observer.get(topics.CAMERA_IMAGE), t0, t1) == pytest.approx(30.0, rel=0.15)
 
 
-@pytest.mark.xfail(strict=True, reason=POLICY_GAP)
+def test_reach_graph_actions_at_60_hz_of_sim_time(reach_run):
+    # The controller's lockstep policy barrier holds sim time at each policy step until its action.
+    observer, (t0, t1) = reach_run["observer"], reach_run["window"]
+    assert sim_rate(observer.get(topics.POLICY_ACTION), t0, t1) == pytest.approx(60.0, rel=0.05)
+
+
 def test_reach_graph_episode_reaches_the_goal(reach_run):
     observer, end = reach_run["observer"], reach_run["end"]
     goal = observer.get(topics.GOAL)[-1][2].point
@@ -107,9 +104,5 @@ def test_push_graph_runs_the_tracker_in_the_loop(tmp_path):
         p = min(truth, key=lambda e: abs(e[0] - t))[1]
         errors.append(np.hypot(m.point.x - p.x, m.point.y - p.y))
     assert np.median(errors) < 0.02, f"tracker median error {np.median(errors) * 100:.1f} cm"
-    if action_rate != pytest.approx(60.0, rel=0.15):
-        # Known defect, checked last so that every assertion above still holds: in
-        # lockstep the sim does not wait for the policy, and a CPU-starved policy
-        # node misses 60 Hz steps of sim time (46-49 Hz seen). Fix: a lockstep
-        # barrier on the policy step. Reported as an expected failure until then.
-        pytest.xfail(f"policy actions at {action_rate:.1f} Hz of sim time, not 60 Hz (lockstep has no policy barrier)")
+    assert action_rate == pytest.approx(60.0, rel=0.05), "the lockstep policy barrier keeps the policy at 60 Hz"
+

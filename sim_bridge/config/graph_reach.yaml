@@ -22,7 +22,7 @@ controller:
     policy_rate: 60.0
     safety_layer: true        # deployment: low-pass + rate limiter (the robot limits the torque rate)
     action_timeout: 0.1
-    joint_state_timeout: 0.02
+    joint_state_timeout: 0.1   # s of wall time: a loaded machine delays lockstep states by tens of ms
     lockstep_policy_barrier: true  # sim time waits at each policy step for its action
     policy_barrier_timeout: 0.5    # s of wall time; then on without it (a dead policy)
 policy:
