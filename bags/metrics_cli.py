@@ -38,19 +38,20 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def controller_parameters(path: Path) -> tuple[dict, float | None]:
-    """ControllerConfig fields (and policy_dt) from a ROS params YAML (first node's ros__parameters)."""
+def controller_parameters(path: Path, node: str | None = None) -> tuple[dict, float | None]:
+    """ControllerConfig fields (and policy_dt) from a ROS params YAML: the ``node`` section
+    (a graph's merged params file: "controller"), or the first one."""
     import yaml
 
     from controller_node.config import CONFIG_FIELDS
     data = yaml.safe_load(path.read_text()) or {}
-    params = {}
-    for section in data.values():
-        if isinstance(section, dict) and "ros__parameters" in section:
-            params = section["ros__parameters"] or {}
-            break
-    else:
+    sections = {name: section for name, section in data.items()
+                if isinstance(section, dict) and "ros__parameters" in section}
+    if node is not None and node not in sections:
+        raise ValueError(f"{path}: no {node}: ros__parameters: section")
+    if not sections:
         raise ValueError(f"{path}: no <node>: ros__parameters: section")
+    params = sections[node or next(iter(sections))]["ros__parameters"] or {}
     overrides = {k: (np.asarray(v, dtype=float) if isinstance(v, list) else v)
                  for k, v in params.items() if k in CONFIG_FIELDS and k != "safety"}
     dt = params.get("policy_dt")

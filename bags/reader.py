@@ -295,6 +295,13 @@ class BagReader:
             keep = lambda s: (s.bag_t >= first) & (s.bag_t < hi) & (s.t >= ep_js.t[0])  # noqa: E731
             ep_actions = actions.select(keep(actions))
             ep_ctrl = controller.select(keep(controller)) if controller is not None else None
+            if ep_ctrl is not None and len(ep_ctrl) and len(ep_actions) > 1 \
+                    and ep_actions.t[-1] > ep_ctrl.t[-1] + 1e-9 >= ep_actions.t[-2]:
+                # The graph stopped between the policy's last action and the controller's tick on it
+                # (in lockstep both carry the same stamp): that action was never applied. More than
+                # one such action is a truncated bag (check_episode).
+                ep_actions = ep_actions.select(np.arange(len(ep_actions)) < len(ep_actions) - 1)
+                notes.append("dropped the last policy action: the graph stopped before the controller applied it")
             ep_ee = ee.select(keep(ee)) if ee is not None else None
             ep_box = box.select(keep(box)) if box is not None else None
             goal = None

@@ -30,68 +30,22 @@ def parser() -> argparse.ArgumentParser:
 
 
 def _run_graph(args, out: Path, bag: Path) -> None:
-    import rclpy
-    from rclpy.node import Node
-    from tqdm import tqdm
-
-    from msg_defs.msg import PolicyAction
-    from rosgraph_msgs.msg import Clock
-    from sim_bridge import topics
-    from sim_bridge.graph_cli import build_launcher
-    from sim_bridge.graph_profiles import default_params_file, load_params, write_params
+    from sim_bridge.graph_episode import run_graph_episode
+    from sim_bridge.graph_profiles import default_params_file, load_params
 
     params = load_params(default_params_file("push"))
     params["controller"]["safety_layer"] = True
     if args.policy is not None:
         params["policy"]["policy_path"] = str(args.policy.resolve())
-    params_file = write_params(params, out / "graph_push.yaml")
-    launcher = build_launcher(argparse.Namespace(
-        profile="push", params=params_file, on_exit="stop", max_restarts=0, seed=args.seed,
-        sim_profile="gap", record=bag, log_dir=out / "log", without=()), echo=None)
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = Node("graph_demo_progress", context=context)
-    state = {"now": 0.0, "first_action": None}
-    node.create_subscription(Clock, topics.CLOCK_TOPIC.name,
-                             lambda m: state.update(now=m.clock.sec + m.clock.nanosec * 1e-9),
-                             topics.qos_for(topics.CLOCK_TOPIC))
-    node.create_subscription(
-        PolicyAction, topics.POLICY_ACTION.name,
-        lambda m: state["first_action"] is None and state.update(
-            first_action=m.header.stamp.sec + m.header.stamp.nanosec * 1e-9),
-        topics.qos_for(topics.POLICY_ACTION))
-    deadline = time.monotonic() + args.timeout
-    launcher.start()
-    try:
-        with tqdm(total=round(args.episode, 2), unit="s sim", desc="push episode", dynamic_ncols=True) as bar:
-            bar.set_postfix_str("starting the graph")
-            while time.monotonic() < deadline:
-                _spin(node, context)
-                if not launcher.poll():
-                    raise RuntimeError(f"a node died: {launcher.exit_codes}; logs in {launcher.log_dir}")
-                if state["first_action"] is not None:
-                    done = min(args.episode, state["now"] - state["first_action"])
-                    bar.set_postfix_str(f"sim time {state['now']:.2f} s")
-                    bar.n = round(max(done, 0.0), 2)
-                    bar.refresh()
-                    if done >= args.episode:
-                        break
-            else:
-                raise RuntimeError(f"the episode did not finish in {args.timeout:.0f} s; logs in {launcher.log_dir}")
-        time.sleep(1.5)  # let the recorder take in the last messages before it is stopped
-    finally:
-        launcher.shutdown()
-        node.destroy_node()
-        context.try_shutdown()
+    run_graph_episode("push", params, out, bag, args.seed, "gap", args.episode, args.timeout, desc="push episode")
 
 
-def _spin(node, context) -> None:
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    if not hasattr(_spin, "executor"):
-        _spin.executor = SingleThreadedExecutor(context=context)
-        _spin.executor.add_node(node)
-    _spin.executor.spin_once(timeout_sec=0.1)
+def controller_config_of_run(log_dir: Path):
+    """The controller settings a graph run used (its merged params file: the policy's, see graph_profiles)."""
+    from bags.metrics_cli import controller_parameters
+    from controller_node.config import ControllerConfig
+
+    return ControllerConfig(**controller_parameters(Path(log_dir) / "params.yaml", node="controller")[0])
 
 
 def evaluate(bag: Path, seed: int, out: Path) -> dict:
@@ -102,10 +56,12 @@ def evaluate(bag: Path, seed: int, out: Path) -> dict:
     from bags.reader import BagReader
     from sim_bridge import topics
 
+    config = controller_config_of_run(out / "log")
     with BagReader(bag) as reader:
-        episode = _whole_bag_episode(reader, seed)
-        report = evaluate_episode(episode, "JV", replay_profile="nominal", task="push", seed=seed, bag=str(bag))
-        q_replay = replay_open_loop(episode, "JV", "push", seed, "nominal", 1 / 60, True)
+        episode = reader.episodes()[0]  # one episode: the bag holds no reset event
+        report = evaluate_episode(episode, "JV", replay_profile="nominal", config=config, task="push", seed=seed,
+                                  bag=str(bag))
+        q_replay = replay_open_loop(episode, "JV", "push", seed, "nominal", 1 / 60, True, config)
         loop = [(m.loop_period, m.compute_time) for _, m in reader.messages(topics.CONTROLLER_STATE.name)]
         js = episode.joint_states
     period, compute = np.array(loop).T
@@ -120,18 +76,6 @@ def evaluate(bag: Path, seed: int, out: Path) -> dict:
     return {"bag": str(bag), "seed": seed, "success": report.success, "acc_cm": report.acc_cm,
             "ecv_pct": 100 * report.ecv, "nte": report.nte, "ote_rad": report.ote_rad, "ote_cm": report.ote_cm,
             "policy_steps": report.policy_steps, "timing": timing, "notes": report.notes, "plot": str(png)}
-
-
-def _whole_bag_episode(reader, seed: int):
-    """The demo's bag is one episode without a reset event; BagReader.episodes() (bags/reader.py)
-    raises IndexError on such a bag, so the episode is assembled from the reader's arrays here."""
-    from bags.reader import Episode
-    from sim_bridge import topics
-    statuses = reader.messages(topics.BRIDGE_STATUS.name)
-    goals = reader.positions(topics.GOAL.name)
-    return Episode(0, "push", seed, statuses[-1][1].profile if statuses else None, goals.xyz[-1],
-                   reader.joint_states(), reader.actions(), reader.controller_states(),
-                   reader.positions(topics.GT_EE_POSE.name), reader.positions(topics.GT_OBJECT_POSE.name), [])
 
 
 def _plot(episode, q_replay, png: Path) -> None:

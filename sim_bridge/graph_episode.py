@@ -1,0 +1,75 @@
+"""One recorded episode through the node graph: start a profile, wait for the episode, stop, keep the bag.
+
+Used by the main job (:mod:`sim_bridge.demo`) and the sim-to-real study
+(:mod:`bags.study`). The episode's clock starts at the policy's first action
+and ends ``episode_s`` seconds of simulated time later; the graph is then
+shut down cleanly, so the recorder finalizes the bag.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+from typing import Any
+
+
+def run_graph_episode(profile: str, params: dict[str, Any], out: Path, bag: Path, seed: int,
+                      sim_profile: str, episode_s: float, timeout: float, progress: bool = True,
+                      desc: str = "episode") -> None:
+    """Run ``profile`` with ``params`` ({node: {param: value}}, a whole params file) for one episode.
+
+    Raises RuntimeError when a node dies or the episode does not finish within ``timeout`` wall seconds.
+    """
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from tqdm import tqdm
+
+    from msg_defs.msg import PolicyAction
+    from rosgraph_msgs.msg import Clock
+    from sim_bridge import topics
+    from sim_bridge.graph_cli import build_launcher
+    from sim_bridge.graph_profiles import write_params
+
+    params_file = write_params(params, out / f"graph_{profile}.yaml")
+    launcher = build_launcher(argparse.Namespace(
+        profile=profile, params=params_file, on_exit="stop", max_restarts=0, seed=seed,
+        sim_profile=sim_profile, record=bag, log_dir=out / "log", without=()), echo=None)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = Node("graph_episode_progress", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    state: dict[str, float | None] = {"now": 0.0, "first_action": None}
+    node.create_subscription(Clock, topics.CLOCK_TOPIC.name,
+                             lambda m: state.update(now=m.clock.sec + m.clock.nanosec * 1e-9),
+                             topics.qos_for(topics.CLOCK_TOPIC))
+    node.create_subscription(
+        PolicyAction, topics.POLICY_ACTION.name,
+        lambda m: state["first_action"] is None and state.update(
+            first_action=m.header.stamp.sec + m.header.stamp.nanosec * 1e-9),
+        topics.qos_for(topics.POLICY_ACTION))
+    deadline = time.monotonic() + timeout
+    launcher.start()
+    try:
+        with tqdm(total=round(episode_s, 2), unit="s sim", desc=desc, dynamic_ncols=True, mininterval=1.0,
+                  disable=not progress) as bar:
+            bar.set_postfix_str("starting the graph")
+            while time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.1)
+                if not launcher.poll():
+                    raise RuntimeError(f"a node died: {launcher.exit_codes}; logs in {launcher.log_dir}")
+                if state["first_action"] is not None:
+                    done = min(episode_s, state["now"] - state["first_action"])
+                    bar.set_postfix_str(f"sim time {state['now']:.2f} s", refresh=False)
+                    bar.update(round(max(done, 0.0), 2) - bar.n)  # redraws at most once a second
+                    if done >= episode_s:
+                        break
+            else:
+                raise RuntimeError(f"the episode did not finish in {timeout:.0f} s; logs in {launcher.log_dir}")
+        time.sleep(1.5)  # let the recorder take in the last messages before it is stopped
+    finally:
+        launcher.shutdown()
+        executor.shutdown()
+        node.destroy_node()
+        context.try_shutdown()
