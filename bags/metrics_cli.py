@@ -58,6 +58,13 @@ def controller_parameters(path: Path, node: str | None = None) -> tuple[dict, fl
     return overrides, (float(dt) if dt is not None else None)
 
 
+def controller_config_of_run(log_dir: Path):
+    """The controller settings a graph run used: its merged params file (the policy's, see graph_profiles)."""
+    from controller_node.config import ControllerConfig
+
+    return ControllerConfig(**controller_parameters(Path(log_dir) / "params.yaml", node="controller")[0])
+
+
 def main(args: list[str] | None = None) -> int:
     argv = sys.argv[1:] if args is None else args
     opts, unknown = _parser().parse_known_args(argv)

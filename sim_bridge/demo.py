@@ -40,14 +40,6 @@ def _run_graph(args, out: Path, bag: Path) -> None:
     run_graph_episode("push", params, out, bag, args.seed, "gap", args.episode, args.timeout, desc="push episode")
 
 
-def controller_config_of_run(log_dir: Path):
-    """The controller settings a graph run used (its merged params file: the policy's, see graph_profiles)."""
-    from bags.metrics_cli import controller_parameters
-    from controller_node.config import ControllerConfig
-
-    return ControllerConfig(**controller_parameters(Path(log_dir) / "params.yaml", node="controller")[0])
-
-
 def evaluate(bag: Path, seed: int, out: Path) -> dict:
     """bags.metrics on the recorded episode, loop timing, and the PNG."""
     import numpy as np
@@ -55,6 +47,8 @@ def evaluate(bag: Path, seed: int, out: Path) -> dict:
     from bags.metrics import replay_open_loop, evaluate_episode
     from bags.reader import BagReader
     from sim_bridge import topics
+
+    from bags.metrics_cli import controller_config_of_run
 
     config = controller_config_of_run(out / "log")
     with BagReader(bag) as reader:

@@ -1,0 +1,35 @@
+"""The study's tables and plots (the graph runs themselves are the graph tests' and the demo's)."""
+import csv
+import json
+import math
+
+from bags.study import SpaceResult, markdown, shipped_spaces, write_reports
+
+
+def _results():
+    ran = SpaceResult("reach", "JV", 400_000, 100.0, 1.5, episodes=2, sr_gap=50.0, acc_gap_cm=3.0, ecv_pct=2.0,
+                      nte=0.02, ote_rad=0.003, ote_cm=0.5, bags=["a", "b"])
+    failed = SpaceResult("reach", "JT", 40_000, 4.0, 19.0, errors=["seed 0: a node died"])
+    return [ran, failed]
+
+
+def test_the_table_has_every_space_and_names_failed_runs():
+    text = markdown(_results(), "reach", "gap", 2)
+    assert "| JV | 400 k | 100 | 50 | 3.0 | 2.0 | 0.020 | 0.0030 | 0.50 |" in text
+    assert "| JT | 40 k | 4 | – |" in text
+    assert "JT seed 0: a node died" in text
+
+
+def test_reports_are_written_with_nan_as_empty_json(tmp_path):
+    paths = write_reports(_results(), "reach", "gap", 2, tmp_path)
+    assert {p.name for p in paths} == {"reach_study.md", "reach_study.csv", "reach_study.json", "reach_ote.png",
+                                       "reach_nte_vs_sr.png"}
+    assert all(p.stat().st_size > 0 for p in paths)
+    rows = list(csv.DictReader(open(tmp_path / "reach_study.csv")))
+    assert [r["action_space"] for r in rows] == ["JV", "JT"]
+    data = json.loads((tmp_path / "reach_study.json").read_text())
+    assert data[1]["sr_gap"] is None and math.isclose(data[0]["ote_rad"], 0.003)
+
+
+def test_the_shipped_reach_policies_are_found():
+    assert "JV" in shipped_spaces("reach")
