@@ -40,7 +40,8 @@ MI_CV      3    xd_d <- clip(xd_d + c a dt)                 +-max_linear_speed  
 (s = ``velocity_scale``, dt = the policy step; defaults in :mod:`controller_node.config`:
 workspace x 0.20..0.80, y -0.45..0.45, z 0.02..0.70 m; max_linear_speed 0.5 m/s;
 max_linear_acceleration 5 m/s^2.) Non-delta spaces scale, ``v_d = v_min + (a + 1) / 2
-(v_max - v_min)``; delta spaces add ``c a dt`` to the feedback (OI) or to the previous
+(v_max - v_min)``, except JP, piecewise linearly around Q_NEUTRAL (a = 0: Q_NEUTRAL, a = +-1:
+the limits); delta spaces add ``c a dt`` to the feedback (OI) or to the previous
 target (MI) and clip. A default c equal to the bound of v's derivative makes a delta
 space approximate the space one derivative higher (thesis section 6.1.3).
 
@@ -96,6 +97,13 @@ class SpaceSpec:
     low: np.ndarray  # bounds of the controlled variable
     high: np.ndarray
     c: np.ndarray | None  # delta constant per dimension
+    centre: np.ndarray | None = None  # what a = 0 means in a non-delta space (None: the middle of the bounds)
+
+    def scale(self, a: np.ndarray) -> np.ndarray:
+        """A non-delta action in [-1, 1] to the controlled variable: centre at 0, the bounds at +-1."""
+        if self.centre is None:
+            return self.low + 0.5 * (a + 1.0) * (self.high - self.low)
+        return self.centre + np.where(a >= 0.0, a * (self.high - self.centre), a * (self.centre - self.low))
 
     @property
     def cartesian(self) -> bool:
@@ -127,7 +135,10 @@ def space_spec(name: str, config: ControllerConfig | None = None) -> SpaceSpec:
             c = np.full(dim, c[0])
         if c.size != dim:
             raise ValueError(f"c for {name} needs 1 or {dim} values, got {c.size}")
-    return SpaceSpec(name, base, mode, dim, np.array(low, dtype=float), np.array(high, dtype=float), c)
+    # JP: a = 0 is the neutral posture, not the middle of the joint ranges (an upright, stretched arm
+    # 75 cm from the goals, where r_dist has no slope: 300 k PPO steps learned nothing from there).
+    centre = np.array(panda_limits.Q_NEUTRAL, dtype=float) if (mode, base) == ("abs", "JP") else None
+    return SpaceSpec(name, base, mode, dim, np.array(low, dtype=float), np.array(high, dtype=float), c, centre)
 
 
 def action_dim(name: str) -> int:
@@ -214,7 +225,7 @@ class ActionSpaceController:
         if self._has_action and spec.base != "JT":
             self.metrics.record_nte(normalized_tracking_error(self._v_d, feedback, spec.low, spec.high))
         if spec.mode == "abs":
-            v_d = spec.low + 0.5 * (a + 1.0) * (spec.high - spec.low)
+            v_d = spec.scale(a)
         else:
             origin = feedback if spec.mode == "OI" else self._v_d
             v_d = np.clip(origin + spec.c * a * dt, spec.low, spec.high)

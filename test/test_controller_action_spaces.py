@@ -73,10 +73,23 @@ def test_jt_applies_the_scaled_torque(sim):
     assert sim.q[6] - q0[6] > 0.05  # 3 N m on the wrist joint turns it forward
 
 
+def test_jp_maps_zero_to_the_neutral_posture_and_the_ends_to_the_limits():
+    spec = space_spec("JP")
+    np.testing.assert_allclose(spec.scale(np.zeros(7)), panda_limits.Q_NEUTRAL)
+    np.testing.assert_allclose(spec.scale(np.ones(7)), panda_limits.Q_MAX)
+    np.testing.assert_allclose(spec.scale(-np.ones(7)), panda_limits.Q_MIN)
+    # The other non-delta spaces keep the middle of their bounds at 0.
+    cv = space_spec("CV")
+    np.testing.assert_allclose(cv.scale(np.zeros(3)), 0.5 * (cv.low + cv.high))
+
+
 def test_jp_reaches_the_scaled_position_and_differentiates_the_target(sim):
     ctrl = start(sim, "JP")
     goal = panda_limits.Q_NEUTRAL + np.array([0.2, -0.1, 0.15, 0.2, -0.2, 0.1, 0.3])
-    a = 2 * (goal - panda_limits.Q_MIN) / (panda_limits.Q_MAX - panda_limits.Q_MIN) - 1
+    # a = 0 is Q_NEUTRAL; +-1 the limits, linearly on each side.
+    n = panda_limits.Q_NEUTRAL
+    a = np.where(goal >= n, (goal - n) / (panda_limits.Q_MAX - n), (goal - n) / (n - panda_limits.Q_MIN))
+    assert np.all(np.abs(a) < 1)
     q_before = sim.q
     ctrl.set_action(a, sim.q, sim.qd)
     q_d, qd_d = ctrl.raw_targets

@@ -19,8 +19,8 @@ def jv_action(joint1: float) -> np.ndarray:
 
 
 def test_jv_ecv_flags_and_nte_match_hand_computation():
-    # Joint 1 limits: 2.175 rad/s, 15 rad/s^2, 7500 rad/s^3; JV scales a by 2.175 rad/s.
-    ctrl = make_controller("JV", DT)
+    # Joint 1 limits: 2.175 rad/s, 15 rad/s^2, 7500 rad/s^3; JV at velocity_scale 1 scales a by 2.175 rad/s.
+    ctrl = make_controller("JV", DT, velocity_scale=1.0)
     ctrl.reset(Q0, ZERO)
     # (action on joint 1, measured joint-1 velocity at the start of the step)
     script = [(0.1, 0.0), (0.2, 0.2), (0.35, 0.4), (-1.0, 0.7), (-1.0, -2.0)]
@@ -54,7 +54,8 @@ def test_jp_velocity_violation_and_position_nte():
     span = panda_limits.Q_MAX - panda_limits.Q_MIN
     goal = Q0.copy()
     goal[2] += 0.1  # 0.1 rad in one 1/60 s step: 6 rad/s > 2.175 rad/s
-    a = 2 * (goal - panda_limits.Q_MIN) / span - 1
+    n = panda_limits.Q_NEUTRAL  # JP: a = 0 is Q_NEUTRAL, +-1 the limits
+    a = np.where(goal >= n, (goal - n) / (panda_limits.Q_MAX - n), (goal - n) / (n - panda_limits.Q_MIN))
     ctrl.set_action(a, Q0, ZERO)
     m = ctrl.step_metrics()
     assert m.ecv and m.velocity_violation and m.acceleration_violation and m.jerk_violation
