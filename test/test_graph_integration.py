@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from sim_bridge import topics
-from test_graph_support import Observer, policy_path, running_graph, sim_rate, stamp
+from test_graph_support import Observer, policy_path, running_graph, seq_rate, sim_rate, stamp
 
 # Seed 2's goal is reached (1.0 cm) by the reach JV policy in the ROS-free evaluation
 # (PandaEnv reach, nominal, episode_seed 2); the episode is 200 policy steps = 3.33 s.
@@ -64,7 +64,7 @@ def test_reach_graph_sensor_rates_in_sim_time(reach_run):
 def test_reach_graph_actions_at_60_hz_of_sim_time(reach_run):
     # The controller's lockstep policy barrier holds sim time at each policy step until its action.
     observer, (t0, t1) = reach_run["observer"], reach_run["window"]
-    assert sim_rate(observer.get(topics.POLICY_ACTION), t0, t1) == pytest.approx(60.0, rel=0.05)
+    assert seq_rate(observer.get(topics.POLICY_ACTION), t0, t1) == pytest.approx(60.0, rel=0.05)
 
 
 def test_reach_graph_episode_reaches_the_goal(reach_run):
@@ -95,7 +95,7 @@ def test_push_graph_runs_the_tracker_in_the_loop(tmp_path):
     t0, t1 = first_action + 0.3, first_action + 2.0
     assert sim_rate(observer.get(topics.CAMERA_IMAGE), t0, t1) == pytest.approx(30.0, rel=0.15)
     assert sim_rate(observer.get(topics.OBJECT_POSITION), t0, t1) == pytest.approx(30.0, rel=0.2)
-    action_rate = sim_rate(observer.get(topics.POLICY_ACTION), t0, t1)
+    action_rate = seq_rate(observer.get(topics.POLICY_ACTION), t0, t1)
     # The tracker follows the box: its table-plane position against the ground truth.
     truth = [(stamp(m), m.pose.position) for _, _, m in observer.get(topics.GT_OBJECT_POSE)]
     errors = []

@@ -129,3 +129,11 @@ def sim_rate(messages: list, t0: float, t1: float) -> float:
     """Messages per second of simulated time whose header stamps lie in [t0, t1)."""
     n = sum(1 for _, _, m in messages if t0 <= stamp(m) < t1)
     return n / (t1 - t0)
+
+
+def seq_rate(messages: list, t0: float, t1: float) -> float:
+    """Published messages per second of simulated time in [t0, t1), from their ``seq`` numbers: what the
+    publisher sent, though a CPU-starved observer may not have taken in every one."""
+    inside = sorted((stamp(m), m.seq) for _, _, m in messages if t0 <= stamp(m) < t1)
+    (ta, sa), (tb, sb) = inside[0], inside[-1]
+    return (sb - sa) / (tb - ta)
