@@ -1,5 +1,5 @@
-"""Policy benchmarks (figures, not a test): env steps/s per core at 120 Hz and 1 kHz control,
-PPO training throughput, policy inference latency.
+"""Policy benchmarks (figures, not a test): env steps/s per core at 120 Hz (the thesis),
+240 Hz (training here) and 1 kHz control, PPO training throughput, policy inference latency.
 
 usage: python test/benchmarks/bench_policy.py [--steps N]
 """
@@ -42,7 +42,7 @@ def main() -> int:
     print("environment steps per second (one process, random actions, 60 Hz policy steps):")
     for task in ("reach", "push"):
         for space in ("JV", "CV", "JT"):
-            for hz in (120, 1000):
+            for hz in (120, 240, 1000):
                 rate = env_rate(task, space, hz, args.steps)
                 print(f"  {task:5s} {space:3s} control {hz:4d} Hz: {rate:7.0f} steps/s "
                       f"({1e6 / rate:6.0f} us per policy step)")
