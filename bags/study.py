@@ -108,7 +108,8 @@ def bag_metrics(bag: Path, run_dir: Path, task: str, space: str, seed: int):
 
 
 def run_study(task: str, spaces: list[str], episodes: int, sim_profile: str, out: Path, timeout: float,
-              progress: bool = True, keep_going: bool = True) -> list[SpaceResult]:
+              progress: bool = True, keep_going: bool = True, resume: bool = False) -> list[SpaceResult]:
+    """``resume``: evaluate the bag of a run that finished before (its summary.json) instead of running it again."""
     out.mkdir(parents=True, exist_ok=True)
     results = []
     for space in spaces:
@@ -117,12 +118,16 @@ def run_study(task: str, spaces: list[str], episodes: int, sim_profile: str, out
         reports = []
         for seed in range(episodes):
             run_dir = out / f"{task}_{space}_s{seed}"
-            if run_dir.exists():
-                import shutil
-                shutil.rmtree(run_dir)
-            run_dir.mkdir(parents=True)
+            done = run_dir / "done"
             try:
-                bag = graph_episode(task, space, seed, sim_profile, run_dir, timeout, progress)
+                if not (resume and done.is_file()):
+                    if run_dir.exists():
+                        import shutil
+                        shutil.rmtree(run_dir)
+                    run_dir.mkdir(parents=True)
+                    graph_episode(task, space, seed, sim_profile, run_dir, timeout, progress)
+                    done.write_text(f"{sim_profile}\n")
+                bag = run_dir / "bag"
                 reports.append(bag_metrics(bag, run_dir, task, space, seed))
                 result.bags.append(str(bag.relative_to(ROOT)) if bag.is_relative_to(ROOT) else str(bag))
             except Exception as e:  # noqa: BLE001 - one failed run is reported, the study goes on
@@ -227,6 +232,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--sim-profile", choices=("gap", "nominal"), default="gap", help="the robot of the graph runs")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="bags, tables and plots go here")
     p.add_argument("--timeout", type=float, default=300.0, help="wall seconds per graph episode")
+    p.add_argument("--resume", action="store_true", help="reuse the finished runs in --out instead of running them again")
     args = p.parse_args(sys.argv[1:] if argv is None else argv)
     if args.episodes < 1:
         p.error("--episodes must be >= 1")
@@ -236,7 +242,8 @@ def main(argv: list[str] | None = None) -> int:
     if missing:
         p.error(f"no shipped {args.task} policy for {', '.join(missing)}")
     start = time.monotonic()
-    results = run_study(args.task, spaces, args.episodes, args.sim_profile, args.out.resolve(), args.timeout)
+    results = run_study(args.task, spaces, args.episodes, args.sim_profile, args.out.resolve(), args.timeout,
+                        resume=args.resume)
     for path in write_reports(results, args.task, args.sim_profile, args.episodes, args.out.resolve()):
         print(f"wrote {path}")
     print(f"study took {time.monotonic() - start:.0f} s")
