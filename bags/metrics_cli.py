@@ -51,7 +51,9 @@ def controller_parameters(path: Path, node: str | None = None) -> tuple[dict, fl
         raise ValueError(f"{path}: no {node}: ros__parameters: section")
     if not sections:
         raise ValueError(f"{path}: no <node>: ros__parameters: section")
-    params = sections[node or next(iter(sections))]["ros__parameters"] or {}
+    if node is None:  # a graph's merged params file: its controller section
+        node = "controller" if "controller" in sections else next(iter(sections))
+    params = sections[node]["ros__parameters"] or {}
     overrides = {k: (np.asarray(v, dtype=float) if isinstance(v, list) else v)
                  for k, v in params.items() if k in CONFIG_FIELDS and k != "safety"}
     dt = params.get("policy_dt")

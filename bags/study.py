@@ -128,7 +128,11 @@ def run_study(task: str, spaces: list[str], episodes: int, sim_profile: str, out
                     graph_episode(task, space, seed, sim_profile, run_dir, timeout, progress)
                     done.write_text(f"{sim_profile}\n")
                 bag = run_dir / "bag"
-                reports.append(bag_metrics(bag, run_dir, task, space, seed))
+                try:
+                    reports.append(bag_metrics(bag, run_dir, task, space, seed))
+                except Exception:
+                    done.unlink()  # a bad recording (e.g. lost messages) is run again on --resume
+                    raise
                 result.bags.append(str(bag.relative_to(ROOT)) if bag.is_relative_to(ROOT) else str(bag))
             except Exception as e:  # noqa: BLE001 - one failed run is reported, the study goes on
                 if not keep_going:
