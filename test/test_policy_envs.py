@@ -90,17 +90,12 @@ def test_push_randomizes_box_mass_and_friction_per_episode():
 
 @pytest.mark.parametrize("space", ["JV", "JP", "CV", "OI_JV", "MI_CP"])
 def test_zero_motion_command_holds_still_in_the_training_profile(space):
-    """With the rotor armature of nominal, a hold at 120 Hz control does not excite the wrist."""
+    """With the rotor armature of nominal, a hold at the training control rate does not excite the wrist."""
     env = PandaEnv("reach", space, seed=0)
     env.reset(seed=0)
     for _ in range(60):
-        # a = 0 holds for the velocity spaces; for JP/MI_CP hold by commanding the current target
-        if space == "JP":
-            spec = env.controller.spec
-            a = 2 * (env.sim.q - spec.low) / (spec.high - spec.low) - 1
-        else:
-            a = np.zeros(env.action_space.shape)
-        env.step(a)
+        # a = 0 holds: zero velocity, or for JP the neutral posture a reach episode starts in
+        env.step(np.zeros(env.action_space.shape))
     assert np.max(np.abs(env.sim.qd_true)) < 0.05
 
 

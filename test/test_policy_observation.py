@@ -5,7 +5,7 @@ import pytest
 from policy_node.observation import (POSITION_OFFSET, POSITION_SCALE, ObservationBuilder, ObservationSpec,
                                      box_yaw, spec_by_name)
 from sim_bridge import panda_limits
-from sim_bridge.simulation import PandaSim
+from sim_bridge.simulation import PUSH_Q0, PandaSim
 
 
 def test_layouts_and_dimensions():
@@ -23,7 +23,9 @@ def test_build_matches_the_simulator_and_scales_as_documented():
     box, quat = sim.box_pose()
     obs = ObservationBuilder(spec_by_name("push_pose")).build(q, qd, sim.goal, box, box_yaw(quat))
     assert obs.dtype == np.float32 and obs.shape == (25,)
-    np.testing.assert_allclose(obs[:7], 0.0, atol=1e-6)  # q = Q_NEUTRAL at reset
+    # Push episodes start at PUSH_Q0; q is scaled around Q_NEUTRAL.
+    span = panda_limits.Q_MAX - panda_limits.Q_MIN
+    np.testing.assert_allclose(obs[:7], 2 * (PUSH_Q0 - panda_limits.Q_NEUTRAL) / span, atol=1e-6)
     np.testing.assert_allclose(obs[7:14], 0.1 / panda_limits.QD_MAX, rtol=1e-6)
     # The TCP comes from forward kinematics of q: the same point MuJoCo's site reports.
     np.testing.assert_allclose(obs[14:17], POSITION_SCALE * (sim.tcp_position() - POSITION_OFFSET), atol=1e-6)
