@@ -180,7 +180,10 @@ def evaluate_episode(ep: Episode, action_space: str, replay_profile: str = "nomi
                      policy_dt: float = 1 / 60, config: ControllerConfig | None = None,
                      task: str | None = None, seed: int | None = None,
                      success_distance: float | None = None, bag: str = "",
-                     kinematics: PandaKinematics | None = None) -> EpisodeReport:
+                     kinematics: PandaKinematics | None = None,
+                     q_sim: np.ndarray | None = None) -> EpisodeReport:
+    """``q_sim``: the episode's open-loop replay if the caller has made it already
+    (:func:`replay_open_loop` with this episode's settings), else it is made here."""
     check_episode(ep, action_space, bag, need_controller=True, policy_dt=policy_dt)
     task = task or ep.task
     if not task:
@@ -198,7 +201,8 @@ def evaluate_episode(ep: Episode, action_space: str, replay_profile: str = "nomi
     acc = final_distance(ep, task, kinematics)
     threshold = SUCCESS_DISTANCE.get(task, REACH_WEIGHTS.epsilon) if success_distance is None \
         else success_distance
-    q_sim = replay_open_loop(ep, action_space, task, seed, replay_profile, policy_dt, safety, config)
+    if q_sim is None:
+        q_sim = replay_open_loop(ep, action_space, task, seed, replay_profile, policy_dt, safety, config)
     ote, per_joint, ote_cm, samples = offline_trajectory_error(ep, q_sim, kinematics)
     notes = list(ep.notes)
     speed = float(np.abs(ep.joint_states.qd[0]).max())

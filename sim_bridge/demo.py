@@ -9,8 +9,8 @@ the replayed joint trajectories.
 from __future__ import annotations
 
 import argparse
-import os
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -44,18 +44,19 @@ def evaluate(bag: Path, seed: int, out: Path) -> dict:
     """bags.metrics on the recorded episode, loop timing, and the PNG."""
     import numpy as np
 
-    from bags.metrics import replay_open_loop, evaluate_episode
+    from bags.metrics import evaluate_episode, replay_open_loop
+    from bags.metrics_cli import controller_config_of_run
     from bags.reader import BagReader
     from sim_bridge import topics
-
-    from bags.metrics_cli import controller_config_of_run
 
     config = controller_config_of_run(out / "log")
     with BagReader(bag) as reader:
         episode = reader.episodes()[0]  # one episode: the bag holds no reset event
+        safety = bool(episode.controller.safety_layer_enabled[0])
+        # One replay serves both the OTE and the plot.
+        q_replay = replay_open_loop(episode, "JV", "push", seed, "nominal", 1 / 60, safety, config)
         report = evaluate_episode(episode, "JV", replay_profile="nominal", config=config, task="push", seed=seed,
-                                  bag=str(bag))
-        q_replay = replay_open_loop(episode, "JV", "push", seed, "nominal", 1 / 60, True, config)
+                                  bag=str(bag), q_sim=q_replay)
         loop = [(m.loop_period, m.compute_time) for _, m in reader.messages(topics.CONTROLLER_STATE.name)]
         js = episode.joint_states
     period, compute = np.array(loop).T
