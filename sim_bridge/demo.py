@@ -119,19 +119,33 @@ def summary_text(r: dict) -> str:
         f"  bag {r['bag']}", f"  plot {r['plot']}"] + [f"  note: {n}" for n in r["notes"]])
 
 
+ATTEMPTS = 2  # a recording that lost messages is run once more (README ## bags: recorder under CPU load)
+
+
 def main(argv: list[str] | None = None) -> int:
+    from bags.reader import TruncatedBagError
+
     args = parser().parse_args(sys.argv[1:] if argv is None else argv)
     os.environ.setdefault("MUJOCO_GL", "egl")  # the sim renders headless; the nodes inherit this
-    out = args.out.resolve() / time.strftime("%Y%m%d_%H%M%S")
-    out.mkdir(parents=True, exist_ok=True)
-    bag = out / "bag"
-    try:
-        _run_graph(args, out, bag)
-        print("evaluating the bag (replaying the actions in the nominal sim) ...", flush=True)
-        result = evaluate(bag, args.seed, out)
-    except (RuntimeError, ValueError, FileNotFoundError) as e:
-        print(f"graph_demo: {e}", file=sys.stderr)
-        return 1
+    for attempt in range(1, ATTEMPTS + 1):
+        out = args.out.resolve() / time.strftime("%Y%m%d_%H%M%S")
+        out.mkdir(parents=True, exist_ok=True)
+        bag = out / "bag"
+        try:
+            _run_graph(args, out, bag)
+            print("evaluating the bag (replaying the actions in the nominal sim) ...", flush=True)
+            result = evaluate(bag, args.seed, out)
+            break
+        except TruncatedBagError as e:
+            # The bag is kept and the reason printed: the recorder dropped best-effort messages.
+            print(f"graph_demo: {e}", file=sys.stderr)
+            if attempt == ATTEMPTS:
+                return 1
+            print(f"graph_demo: the recording is incomplete; running the episode again "
+                  f"({attempt + 1} of {ATTEMPTS})", file=sys.stderr)
+        except (RuntimeError, ValueError, FileNotFoundError) as e:
+            print(f"graph_demo: {e}", file=sys.stderr)
+            return 1
     (out / "summary.json").write_text(json.dumps(result, indent=2) + "\n")
     print(summary_text(result))
     return 0
