@@ -38,15 +38,19 @@ from sim_bridge.scenes import CAMERA, TCP_SITE, arm_addresses, compile_scene
 PHYSICS_DT = 0.001  # s
 
 # Episode sampling ranges (world frame, m). Reach goals lie in front of the
-# robot above the table; push boxes start in front of the robot and their
-# goals lie on the table at least MIN_PUSH_DISTANCE away.
+# robot above the table. Push boxes start in front of the hand's start position
+# and their goals lie on the table PUSH_DISTANCE_RANGE further on, within
+# PUSH_BEARING_MAX of straight ahead (+x): a push away from the robot, as the
+# thesis's predefined goal area in front of the robot. Goals anywhere around the
+# box (the first version: any direction, 10 cm or more) ask the hand to circle
+# the box and pull it back towards the base; 550 k steps of PPO learned none of
+# it (0 %).
 REACH_GOAL_LOW = np.array([0.30, -0.30, 0.15])
 REACH_GOAL_HIGH = np.array([0.65, 0.30, 0.55])
-PUSH_BOX_LOW = np.array([0.40, -0.10])
-PUSH_BOX_HIGH = np.array([0.55, 0.10])
-PUSH_GOAL_LOW = np.array([0.45, -0.25])
-PUSH_GOAL_HIGH = np.array([0.70, 0.25])
-MIN_PUSH_DISTANCE = 0.10
+PUSH_BOX_LOW = np.array([0.42, -0.08])
+PUSH_BOX_HIGH = np.array([0.50, 0.08])
+PUSH_DISTANCE_RANGE = (0.10, 0.20)
+PUSH_BEARING_MAX = np.pi / 4  # rad
 BOX_MASS_RANGE = (0.2, 0.6)  # kg
 BOX_FRICTION_RANGE = (0.3, 0.8)  # sliding friction coefficient
 # Push episodes start with the hand low behind the box region, pointing down as in Q_NEUTRAL:
@@ -141,10 +145,9 @@ class PandaSim:
             episode.goal = rng.uniform(REACH_GOAL_LOW, REACH_GOAL_HIGH)
         elif self.task == "push":
             box_xy = rng.uniform(PUSH_BOX_LOW, PUSH_BOX_HIGH)
-            while True:
-                goal_xy = rng.uniform(PUSH_GOAL_LOW, PUSH_GOAL_HIGH)
-                if np.linalg.norm(goal_xy - box_xy) >= MIN_PUSH_DISTANCE:
-                    break
+            distance = rng.uniform(*PUSH_DISTANCE_RANGE)
+            bearing = rng.uniform(-PUSH_BEARING_MAX, PUSH_BEARING_MAX)
+            goal_xy = box_xy + distance * np.array([np.cos(bearing), np.sin(bearing)])
             episode.box_yaw = float(rng.uniform(-np.pi / 4, np.pi / 4))
             episode.box_mass = float(rng.uniform(*BOX_MASS_RANGE))
             episode.box_friction = float(rng.uniform(*BOX_FRICTION_RANGE))

@@ -144,3 +144,37 @@ def test_box_lost_catches_a_flung_box():
     assert box_lost(np.array([0.5, 0.0, 0.03]), 40.0)
     assert box_lost(np.array([0.5, 0.0, 0.6]), 0.0)
     assert box_lost(np.array([np.nan, 0.0, 0.03]), 0.0)
+
+
+def _scripted_push(env: PandaEnv, episode_seed: int) -> dict:
+    """Cartesian-velocity pusher: above the point behind the box, down to 3 cm, push along box → goal."""
+    env.reset(options={"episode_seed": episode_seed})
+    speed, stage, info = env.controller.spec.high, 0, {}
+    for _ in range(env.max_episode_steps):
+        box, goal, tcp = env.sim.box_pose()[0], env.sim.goal, env.sim.tcp_position()
+        to_goal = goal[:2] - box[:2]
+        u = to_goal / max(np.linalg.norm(to_goal), 1e-6)
+        behind = box[:2] - 0.065 * u
+        error = behind - tcp[:2]
+        if stage == 0:
+            v = 4.0 * (np.array([*behind, 0.10]) - tcp)
+            stage = int(np.linalg.norm(error) < 0.015)
+        elif stage == 1:
+            v = 4.0 * (np.array([*behind, 0.03]) - tcp)
+            stage = 1 + int(tcp[2] < 0.04)
+        else:
+            lateral = error - (error @ u) * u
+            v = np.zeros(3)
+            v[:2] = 0.2 * u * min(1.0, np.linalg.norm(to_goal) / 0.03) + 3.0 * lateral
+            v[2] = 3.0 * (0.03 - tcp[2])
+        *_, terminated, truncated, info = env.step(np.clip(v / speed, -1.0, 1.0))
+        if terminated or truncated:
+            break
+    return info
+
+
+def test_the_push_task_is_solvable_by_a_scripted_pusher():
+    # The scene itself must allow the task: contacts that tip, pin or fling the box would fail this.
+    env = PandaEnv("push", "CV", seed=0)
+    infos = [_scripted_push(env, 900_000 + k) for k in range(4)]
+    assert all(info["is_success"] and not info["box_lost"] for info in infos), infos
