@@ -66,7 +66,8 @@ def train_main(argv: list[str] | None = None) -> int:
 def eval_main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="policy_eval",
                                 description="Evaluate a trained policy (SR, ACC, ECV, NTE); JSON + markdown.")
-    p.add_argument("model", type=Path, help="model.zip of a run (its train.json next to it) or of a shipped policy")
+    p.add_argument("model", type=Path, help="model.zip of a run (its train.json next to it), one of its "
+                   "checkpoints/ppo_<N>_steps.zip, or a shipped policy's model.zip")
     p.add_argument("--profile", default=None, help="simulator profile (default: the one it was trained in)")
     p.add_argument("--control-hz", type=int, default=None, help="controller rate (default: the training rate)")
     p.add_argument("--safety", action="store_true", help="with the deployment safety layer")
@@ -77,12 +78,10 @@ def eval_main(argv: list[str] | None = None) -> int:
     from stable_baselines3 import PPO
 
     from policy_node.evaluation import evaluate, write_reports
-    from policy_node.policy_store import controller_config, ship
+    from policy_node.policy_store import controller_config, ship, training_metadata
 
-    meta_path = args.model.with_name("train.json")
-    if not meta_path.is_file():
-        meta_path = args.model.with_name("policy.json")
-    meta = json.loads(meta_path.read_text())
+    shipped = args.model.with_name("policy.json")
+    meta = json.loads(shipped.read_text()) if shipped.is_file() else training_metadata(args.model)
     model = PPO.load(args.model, device="cpu")
     summary = evaluate(model, meta["task"], meta["action_space"], profile=args.profile or meta["profile"],
                        control_hz=args.control_hz or meta["control_hz"], push_episodes=args.push_episodes,
@@ -92,7 +91,7 @@ def eval_main(argv: list[str] | None = None) -> int:
     write_reports([summary], out, f"{meta['task']} {meta['action_space']}")
     print(json.dumps({k: v for k, v in summary.items() if k != "per_episode"}, indent=1))
     if args.ship:
-        print(f"shipped {ship(args.model.parent, summary)}")
+        print(f"shipped {ship(args.model, summary)}")
     return 0
 
 

@@ -46,13 +46,27 @@ def check_policy(info: dict, task: str, action_space: str, observation_spec: str
     spec_by_name(observation_spec).check(info.get("observation_spec", {}))
 
 
-def ship(run_dir: Path, evaluation: dict, root: Path = POLICY_ROOT) -> Path:
-    """Copy a training run's model into the policy tree with its policy.json; update the manifest."""
-    run_dir = Path(run_dir)
-    train = json.loads((run_dir / "train.json").read_text())
+def training_metadata(model_path: Path) -> dict:
+    """What a trained model was made with: its run's ``train.json`` (a checkpoint: at its step count)."""
+    model_path = Path(model_path)
+    if model_path.parent.name == "checkpoints":
+        from policy_node.training import checkpoint_record
+        return checkpoint_record(model_path)
+    return json.loads((model_path.parent / "train.json").read_text())
+
+
+def ship(model_path: Path, evaluation: dict, root: Path = POLICY_ROOT) -> Path:
+    """Copy a trained model (a run's model.zip or one of its checkpoints) into the policy tree with
+    its policy.json; update the manifest."""
+    model_path = Path(model_path)
+    if model_path.is_dir():
+        model_path = model_path / "model.zip"
+    train = training_metadata(model_path)
+    if train.get("status") == "running":
+        raise ValueError(f"{model_path}: its run is still training; ship one of its checkpoints")
     dest = policy_dir(train["task"], train["action_space"], root)
     dest.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(run_dir / "model.zip", dest / "model.zip")
+    shutil.copyfile(model_path, dest / "model.zip")
     from policy_node.evaluation import json_safe
 
     figures = json_safe({k: v for k, v in evaluation.items() if k != "per_episode"})

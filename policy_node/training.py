@@ -14,7 +14,9 @@ observation spec itself, so nothing but the network travels with a policy.
 Outputs under ``out_dir``: ``model.zip`` (the final policy), ``checkpoints/``,
 ``progress.csv`` and TensorBoard events (SB3 logger), ``episodes.csv`` (every
 training episode: timesteps, return, length, success, final distance),
-``train.json`` (what ran, with which settings, how long).
+``train.json`` (what ran, with which settings, how long; written at the start
+with ``"status": "running"`` and completed at the end, so that a checkpoint of
+a run still in progress can be evaluated and shipped: :func:`checkpoint_record`).
 """
 from __future__ import annotations
 
@@ -139,6 +141,9 @@ def train(config: TrainConfig, out_dir: Path, command: str = "") -> Path:
         model = PPO("MlpPolicy", env, seed=config.seed, verbose=0, device="cpu",
                     policy_kwargs=POLICY_KWARGS, **{**PPO_HYPERPARAMETERS, **config.ppo})
     model.set_logger(configure(str(out_dir), ["csv", "tensorboard"]))
+    if previous is None:
+        running = training_record(config, env, 0, 0.0, command)
+        (out_dir / "train.json").write_text(json.dumps({**running, "status": "running"}, indent=2) + "\n")
     start = time.time()
     model.learn(total_timesteps=config.total_steps, callback=_callbacks(out_dir, config),
                 reset_num_timesteps=previous is None)
@@ -170,6 +175,20 @@ def training_record(config: TrainConfig, env, steps: int, wall: float, command: 
         "n_envs": config.n_envs, "wall_time_s": round(wall, 1),
         "steps_per_s": round(steps / wall, 1) if wall > 0 else None, "command": command,
     }
+
+
+def checkpoint_record(checkpoint: Path) -> dict:
+    """The ``train.json`` of a checkpoint ``<run>/checkpoints/ppo_<N>_steps.zip``: its run's, at N steps."""
+    checkpoint = Path(checkpoint)
+    stem = checkpoint.stem
+    if checkpoint.parent.name != "checkpoints" or not (stem.startswith("ppo_") and stem.endswith("_steps")):
+        raise ValueError(f"{checkpoint} is not a training checkpoint (<run>/checkpoints/ppo_<N>_steps.zip)")
+    steps = int(stem[len("ppo_"):-len("_steps")])
+    run_record = json.loads((checkpoint.parent.parent / "train.json").read_text())
+    record = {key: value for key, value in run_record.items() if key not in ("status", "wall_time_s", "steps_per_s")}
+    record["steps"] = steps
+    record["command"] = f"{run_record['command']} (its {steps}-step checkpoint)"
+    return record
 
 
 def read_episodes(out_dir: Path) -> tuple[np.ndarray, np.ndarray]:

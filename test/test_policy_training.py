@@ -34,8 +34,32 @@ def test_short_training_improves_return_over_the_untrained_policy(tmp_path):
     steps, returns = read_episodes(tmp_path / "run")
     assert len(steps) >= 4096 // 60 - 2 and np.all(np.diff(steps) >= 0)
     assert np.all(np.isfinite(returns))
-    assert list((tmp_path / "run" / "checkpoints").glob("ppo_*_steps.zip"))
+    assert "status" not in record
     assert (tmp_path / "run" / "progress.csv").is_file()
+
+    # A checkpoint ships with its run's record at its own step count.
+    from policy_node.policy_store import ship
+    checkpoint = tmp_path / "run" / "checkpoints" / "ppo_2048_steps.zip"
+    shipped = ship(checkpoint, {"note": "test"}, root=tmp_path / "policies")
+    info = json.loads(shipped.with_name("policy.json").read_text())
+    assert info["steps"] == 2048 and info["command"] == "test (its 2048-step checkpoint)"
+    assert shipped.read_bytes() == checkpoint.read_bytes()
+
+
+def test_a_run_in_progress_has_a_train_record_and_cannot_be_shipped_whole(tmp_path):
+    import pytest
+
+    from policy_node.policy_store import ship
+    from policy_node.training import checkpoint_record
+
+    run = tmp_path / "run"
+    train(TrainConfig(task="reach", action_space="JV", seed=0, total_steps=256, n_envs=1), run, command="t")
+    record = json.loads((run / "train.json").read_text())
+    (run / "train.json").write_text(json.dumps({**record, "status": "running"}))
+    with pytest.raises(ValueError, match="still training"):
+        ship(run, {}, root=tmp_path / "policies")
+    with pytest.raises(ValueError, match="not a training checkpoint"):
+        checkpoint_record(run / "model.zip")
 
 
 def test_goal_grid_spans_the_goal_region():
