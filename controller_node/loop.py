@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controller_node.action_spaces import CONTROLLER_SPACES, ActionSpaceController, make_controller
+from controller_node.action_spaces import CONTROLLER_SPACES, RMP_SPACE, ActionSpaceController, make_controller
 from controller_node.config import ControllerConfig
 from controller_node.metrics import StepMetrics
 from sim_bridge import panda_limits
@@ -74,6 +74,7 @@ class ControlLoop:
             settings.action_space, 1.0 / settings.policy_rate, config=settings.config,
             safety=settings.config.safety)
         self.rejected_actions = 0
+        self.rejected_goals = 0
         self.ticks = 0
         self._q: np.ndarray | None = None
         self._qd = np.zeros(panda_limits.N_JOINTS)
@@ -83,6 +84,7 @@ class ControlLoop:
         self._started = False
         self._stale = True
         self._zero = np.zeros(panda_limits.N_JOINTS)
+        self._goal: np.ndarray | None = None  # RMP: the attractor goal, applied at (and after) the first tick
 
     # --- inputs ------------------------------------------------------------------
     def joint_state(self, names, position, velocity, wall_time: float) -> str | None:
@@ -127,6 +129,25 @@ class ControlLoop:
         return None
 
     @property
+    def needs_goal(self) -> bool:
+        """The RMP space's goal attractor takes a TCP goal (:meth:`goal`)."""
+        return self.controller.name == RMP_SPACE
+
+    def goal(self, position) -> str | None:
+        """Take the RMP attractor's TCP goal (m, world frame); returns why it was rejected, or None."""
+        if not self.needs_goal:
+            return f"goal rejected: the {self.controller.name} space takes no goal"
+        position = np.asarray(position, dtype=float).reshape(-1)
+        if position.size != 3 or not np.all(np.isfinite(position)):
+            self.rejected_goals += 1
+            return (f"goal rejected: need 3 finite coordinates, got {position.tolist()}; keeping the last goal "
+                    f"[{self.rejected_goals} rejected so far]")
+        self._goal = position
+        if self._started:
+            self.controller.set_goal(position)
+        return None
+
+    @property
     def control_time(self) -> float:
         """Ticks times the control period: the clock of the action watchdog in lockstep."""
         return self.ticks * self.settings.control_dt
@@ -145,6 +166,8 @@ class ControlLoop:
         q, qd = self._q, self._qd
         if not self._started:
             ctrl.reset(q, qd)
+            if self._goal is not None:  # reset set the attractor to the TCP; a goal came first
+                ctrl.set_goal(self._goal)
             ctrl.hold(q, qd)  # no action yet
             self._started = True
         elif self._stale:

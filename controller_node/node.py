@@ -1,6 +1,7 @@
 """``controller``: the 1 kHz action-space controller node (a thin rclpy shell over controller_node.loop).
 
-In: /joint_states (sensor QoS), /policy/action. Out: /panda/torque_command
+In: /joint_states (sensor QoS), /policy/action, and for the RMP space /goal (the
+baseline attractor's TCP goal). Out: /panda/torque_command
 (gravity-free, the robot side adds g(q)), /controller/state.
 Modes: ``realtime`` ticks on a wall timer at ``control_rate``; ``lockstep``
 ticks once per arriving joint state (the sim bridge steps once per torque
@@ -26,7 +27,8 @@ The 1 kHz action-space controller of thesis chapter 6: turns each policy action
 (/panda/torque_command) from /joint_states, and publishes /controller/state.
 
 ROS parameters (defaults in controller_node/config/controller.yaml):
-  action_space        one of JT JP JV CP CV OI_JP MI_JP OI_JV MI_JV OI_CP MI_CP OI_CV MI_CV
+  action_space        one of JT JP JV CP CV OI_JP MI_JP OI_JV MI_JV OI_CP MI_CP OI_CV MI_CV,
+                      or RMP (thesis chapter 7; its goal attractor's TCP goal from /goal)
   mode                realtime (1 kHz wall timer) | lockstep (one tick per joint state)
   control_rate        Hz (1000)          policy_rate      Hz (60): the delta spaces' dt
   stiffness, damping  7 joint impedance gains (libfranka example defaults)
@@ -41,6 +43,12 @@ ROS parameters (defaults in controller_node/config/controller.yaml):
   lockstep_policy_barrier  true: in lockstep, wait at each policy step for its action
                       (controller_node.policy_barrier)   policy_barrier_timeout  s of wall time (0.5)
   state_publish_divider  publish /controller/state every N ticks (1)
+  rmp_action_scale    RMP: rad of reactive displacement per unit action (0.5)
+  rmp_goal_gain, rmp_goal_damping          goal attractor (1/s^2, 1/s: 100, 30)
+  rmp_reactive_gain, rmp_reactive_damping  reactive joint RMP (20, 3)
+  rmp_limit_damping, rmp_limit_sigma, rmp_limit_barrier   joint-limit RMP (1, 0.5, 1e-3)
+  rmp_baseline        true: goal attractor on (residual learning) | false (vanilla)
+  rmp_rate            Hz at which RMPflow is re-evaluated (120)
 """
 
 PARAMETERS: dict[str, object] = {
@@ -69,7 +77,18 @@ PARAMETERS: dict[str, object] = {
     "state_publish_divider": 1,
     "lockstep_policy_barrier": False,
     "policy_barrier_timeout": 0.5,
+    "rmp_action_scale": 0.5,
+    "rmp_goal_gain": 100.0,
+    "rmp_goal_damping": 30.0,
+    "rmp_reactive_gain": 20.0,
+    "rmp_reactive_damping": 3.0,
+    "rmp_limit_damping": 1.0,
+    "rmp_limit_sigma": 0.5,
+    "rmp_limit_barrier": 1e-3,
+    "rmp_baseline": True,
+    "rmp_rate": 120.0,
 }
+RMP_PARAMETERS = tuple(name for name in PARAMETERS if name.startswith("rmp_"))
 
 
 def settings_from_parameters(values: dict) -> tuple[LoopSettings, int]:
@@ -85,7 +104,8 @@ def settings_from_parameters(values: dict) -> tuple[LoopSettings, int]:
         cartesian_gain=float(values["cartesian_gain"]), orientation_gain=float(values["orientation_gain"]),
         nullspace_gain=float(values["nullspace_gain"]), ik_damping=float(values["ik_damping"]),
         safety=bool(values["safety_layer"]), rate_limiter=str(values["rate_limiter"]),
-        lowpass_cutoff=float(values["lowpass_cutoff"]), torque_rate_limit=bool(values["torque_rate_limit"]))
+        lowpass_cutoff=float(values["lowpass_cutoff"]), torque_rate_limit=bool(values["torque_rate_limit"]),
+        **{name: (bool(values[name]) if name == "rmp_baseline" else float(values[name])) for name in RMP_PARAMETERS})
     settings = LoopSettings(
         action_space=str(values["action_space"]), policy_rate=float(values["policy_rate"]),
         control_rate=float(values["control_rate"]), mode=str(values["mode"]),
@@ -105,6 +125,7 @@ def _seconds(stamp) -> float:
 
 
 def _make_node(rclpy_node_cls):
+    from geometry_msgs.msg import PointStamped
     from msg_defs.msg import ControllerState, JointTorqueCommand, PolicyAction
     from sensor_msgs.msg import JointState
 
@@ -131,6 +152,8 @@ def _make_node(rclpy_node_cls):
                                      topics.qos_for(topics.JOINT_STATES))
             self.create_subscription(PolicyAction, topics.POLICY_ACTION.name, self._on_action,
                                      topics.qos_for(topics.POLICY_ACTION))
+            if self.loop.needs_goal:
+                self.create_subscription(PointStamped, topics.GOAL.name, self._on_goal, topics.qos_for(topics.GOAL))
             self._torque_msg = JointTorqueCommand()
             self._state_msg = ControllerState()
             self._state_msg.action_space = self.settings.action_space
@@ -174,6 +197,16 @@ def _make_node(rclpy_node_cls):
                 self.get_logger().error(f"{error} (seq {msg.seq})")
             elif self.barrier is not None and self.barrier.action(_seconds(msg.header.stamp)):
                 self._release()
+
+        def _on_goal(self, msg) -> None:
+            if msg.header.frame_id not in ("", topics.WORLD_FRAME):
+                error = f"goal rejected: frame {msg.header.frame_id!r}, expected {topics.WORLD_FRAME!r}"
+            else:
+                error = self.loop.goal([msg.point.x, msg.point.y, msg.point.z])
+            if error:
+                self.get_logger().error(error)
+            else:
+                self.get_logger().info(f"RMP goal {msg.point.x:.3f} {msg.point.y:.3f} {msg.point.z:.3f}")
 
         def _release(self) -> None:
             held, self._held = self._held, None

@@ -3,7 +3,8 @@
 Covers: driving the arm, rejection of bad actions (wrong space, NaN, wrong
 dimension) with the last good target held, the 100 ms action watchdog
 (hold), the 20 ms joint-state watchdog (no torque), parameter validation,
-and lockstep mode; the node is still running after each.
+lockstep mode, and the RMP space with its goal from /goal (bad goals
+rejected); the node is still running after each.
 """
 from __future__ import annotations
 
@@ -202,3 +203,39 @@ def test_invalid_parameters_stop_the_node_with_a_clear_error(param, message):
     result = subprocess.run([str(a) for a in controller_args(param)], capture_output=True, text=True, timeout=60)
     assert result.returncode == 2
     assert message in result.stderr
+
+
+def test_rmp_node_takes_its_goal_from_the_goal_topic_and_drives_the_tcp_there(probe, tmp_path):
+    from geometry_msgs.msg import PointStamped
+    from sensor_msgs.msg import JointState
+
+    from sim_bridge.panda_model import PandaKinematics
+
+    positions: list[np.ndarray] = []
+    probe.node.create_subscription(JointState, topics.JOINT_STATES.name,
+                                   lambda m: positions.append(np.array(m.position)),
+                                   topics.qos_for(topics.JOINT_STATES))
+    goal_pub = probe.node.create_publisher(PointStamped, topics.GOAL.name, topics.qos_for(topics.GOAL))
+    goal = np.array([0.45, 0.15, 0.35])
+    log = tmp_path / "controller.log"
+    with process(source_args("lockstep"), tmp_path / "source.log") as source, \
+            process(controller_args("action_space:=RMP", "mode:=lockstep"), log) as ctrl:
+        assert wait_until(lambda: len(probe.torques) > 50, 60), log.read_text()
+        for bad in ([0.4, float("nan"), 0.3], None):
+            msg = PointStamped()
+            msg.header.frame_id = "world" if bad is not None else "camera"
+            msg.point.x, msg.point.y, msg.point.z = bad or [0.4, 0.0, 0.3]
+            goal_pub.publish(msg)
+        msg = PointStamped()
+        msg.header.frame_id = topics.WORLD_FRAME
+        msg.point.x, msg.point.y, msg.point.z = goal.tolist()
+        assert wait_until(lambda: (goal_pub.publish(msg), "RMP goal 0.450" in log.read_text())[1], 10), \
+            log.read_text()
+        ticks0, end = len(probe.torques), time.monotonic() + 90
+        while len(probe.torques) - ticks0 < 2000 and time.monotonic() < end:  # 2 s of sim time
+            probe.stream("RMP", np.zeros(7), 0.1)  # a = 0: the baseline attractor alone
+        tcp = PandaKinematics().forward(positions[-1])[0]
+        assert np.linalg.norm(tcp - goal) < 0.03, f"TCP {tcp} goal {goal}"
+        text = log.read_text()
+        assert "goal rejected: need 3 finite" in text and "goal rejected: frame 'camera'" in text
+        assert ctrl.poll() is None and source.poll() is None

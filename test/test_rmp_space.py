@@ -116,3 +116,26 @@ def test_safety_layer_runs_on_the_rmp_reference():
     _run(ctrl, sim, 3.0)
     assert np.linalg.norm(sim.tcp_position() - sim.goal) < 0.1 * start
     assert ctrl.episode_metrics().ecv == 0.0
+
+
+def test_the_loop_takes_the_rmp_goal_before_and_after_its_first_tick_and_rejects_bad_ones():
+    from sim_bridge.panda_model import PandaKinematics
+
+    values = dict(PARAMETERS, action_space="RMP", mode="lockstep", rmp_goal_gain=80.0, rmp_baseline=False)
+    settings, _ = settings_from_parameters(values)
+    assert settings.config.rmp_goal_gain == 80.0 and settings.config.rmp_baseline is False
+    loop = ControlLoop(settings_from_parameters(dict(PARAMETERS, action_space="RMP", mode="lockstep"))[0])
+    assert loop.needs_goal
+    goal = np.array([0.5, 0.1, 0.3])
+    assert loop.goal(goal) is None  # before the first joint state: kept for the reset
+    q = panda_limits.Q_NEUTRAL
+    loop.joint_state([], q, np.zeros(7), wall_time=0.0)
+    loop.tick(0.0, loop.control_time)
+    assert np.allclose(loop.controller.goal, goal)  # not the TCP at reset
+    assert not np.allclose(PandaKinematics().forward(q)[0], goal)
+    assert "3 finite" in loop.goal([0.5, np.nan, 0.3])
+    assert "3 finite" in loop.goal([0.5, 0.1])
+    assert loop.rejected_goals == 2 and np.allclose(loop.controller.goal, goal)
+    assert loop.goal([0.45, -0.1, 0.35]) is None and np.allclose(loop.controller.goal, [0.45, -0.1, 0.35])
+    jv = ControlLoop(settings_from_parameters(dict(PARAMETERS, mode="lockstep"))[0])
+    assert not jv.needs_goal and "takes no goal" in jv.goal(goal)

@@ -2,7 +2,7 @@
 # ./run.sh controller --ros-args --params-file controller_node/config/controller.yaml -p action_space:=CV
 controller:
   ros__parameters:
-    action_space: JV            # JT JP JV CP CV OI_JP MI_JP OI_JV MI_JV OI_CP MI_CP OI_CV MI_CV
+    action_space: JV            # JT JP JV CP CV OI_JP MI_JP OI_JV MI_JV OI_CP MI_CP OI_CV MI_CV, or RMP
     mode: realtime              # realtime: 1 kHz wall timer; lockstep: one tick per joint state
     control_rate: 1000.0        # Hz
     policy_rate: 60.0           # Hz; dt of the delta spaces and of JP's differentiation
@@ -25,3 +25,14 @@ controller:
     action_timeout: 0.1         # s without a good action: hold position
     joint_state_timeout: 0.02   # s without a joint state: no torque
     state_publish_divider: 1    # /controller/state every N ticks
+    # RMP space only (thesis chapter 7; the attractor's TCP goal comes on /goal):
+    rmp_action_scale: 0.5       # rad of reactive joint displacement per unit action
+    rmp_goal_gain: 100.0        # 1/s^2, goal attractor f = gain (-d) - damping d_dot
+    rmp_goal_damping: 30.0      # 1/s
+    rmp_reactive_gain: 20.0     # 1/s^2, reactive joint-space RMP
+    rmp_reactive_damping: 3.0   # 1/s
+    rmp_limit_damping: 1.0      # 1/s, joint-limit RMP
+    rmp_limit_sigma: 0.5        # rad/s
+    rmp_limit_barrier: 0.001    # 0 = the thesis's zero potential
+    rmp_baseline: true          # goal attractor on (residual learning) | off (vanilla learning)
+    rmp_rate: 120.0             # Hz, RMPflow re-evaluated at this rate, qdd held in between
