@@ -152,6 +152,7 @@ def _make_node(rclpy_node_cls):
                                      topics.qos_for(topics.JOINT_STATES))
             self.create_subscription(PolicyAction, topics.POLICY_ACTION.name, self._on_action,
                                      topics.qos_for(topics.POLICY_ACTION))
+            self._logged_goal = None
             if self.loop.needs_goal:
                 self.create_subscription(PointStamped, topics.GOAL.name, self._on_goal, topics.qos_for(topics.GOAL))
             self._torque_msg = JointTorqueCommand()
@@ -205,7 +206,8 @@ def _make_node(rclpy_node_cls):
                 error = self.loop.goal([msg.point.x, msg.point.y, msg.point.z])
             if error:
                 self.get_logger().error(error)
-            else:
+            elif self._logged_goal != (msg.point.x, msg.point.y, msg.point.z):  # it is republished every second
+                self._logged_goal = (msg.point.x, msg.point.y, msg.point.z)
                 self.get_logger().info(f"RMP goal {msg.point.x:.3f} {msg.point.y:.3f} {msg.point.z:.3f}")
 
         def _release(self) -> None:

@@ -2,7 +2,8 @@
 
 Subscribes JOINT_STATES, GOAL and, for push, the box position (the tracker's
 OBJECT_POSITION, or with ``object_source: ground_truth`` the simulator's
-GT_OBJECT_POSE, for debugging); publishes msg_defs/PolicyAction on
+GT_OBJECT_POSE, for debugging), for ``task: obstacle`` the beta-VAE latent
+(LATENT_STATE, :class:`policy_node.obstacle.runtime.ObstacleRuntime`); publishes msg_defs/PolicyAction on
 POLICY_ACTION at ``rate_hz`` on the node clock (wall time, or /clock with
 ``use_sim_time``). When an input is missing or stale it publishes nothing (the
 controller then holds the arm) and says so once; it says so again when it
@@ -14,21 +15,22 @@ import sys
 
 USAGE = """usage: policy [--help] [--ros-args --params-file policy_node/config/policy.yaml]
 
-Run a trained policy: /joint_states + /goal (+ the box position for push) ->
-msg_defs/PolicyAction on /policy/action at 60 Hz. Stops publishing while an
-input is stale.
+Run a trained policy: /joint_states + /goal (+ the box position for push, the
+beta-VAE latent for obstacle) -> msg_defs/PolicyAction on /policy/action at 60 Hz.
+Stops publishing while an input is stale.
 
 ROS parameters:
   policy_path          (string, "")      model.zip of a trained policy (its policy.json next to it);
                                          "" = the shipped policy of task/action_space
-  task                 (string, reach)   reach | push
-  action_space         (string, JV)      must be the policy's (JT JP JV CP CV OI_/MI_ JP JV CP CV)
+  task                 (string, reach)   reach | push | obstacle (a TD3 policy of obstacle_train)
+  action_space         (string, JV)      must be the policy's (JT JP JV CP CV OI_/MI_ JP JV CP CV; obstacle: RMP)
   observation_spec     (string, "")      "" = the task's (reach | push); push_pose needs ground truth
   object_source        (string, tracker) tracker (/tracker/object_position) | ground_truth
                                          (/sim/ground_truth/object_pose, debugging only)
   rate_hz              (double, 60.0)    action rate
   joint_state_timeout  (double, 0.1)     s without /joint_states before the node goes quiet
   object_timeout       (double, 0.25)    s without a box position before the node goes quiet
+  latent_timeout       (double, 0.25)    obstacle: s without a latent before the node goes quiet
   goal_timeout         (double, 0.0)     s; 0 = the goal never goes stale
 """
 
@@ -38,8 +40,34 @@ class ConfigError(ValueError):
 
 
 def default_policy_path(task: str, action_space: str) -> str:
+    if task == "obstacle":
+        from policy_node.obstacle.runtime import DEFAULT_POLICY
+        return str(DEFAULT_POLICY)
     from policy_node.policy_store import policy_dir
     return str(policy_dir(task, action_space) / "model.zip")
+
+
+def make_runtime(p: dict):
+    """The runtime for the node's parameters (``rate_hz`` removed); ConfigError on a bad setting."""
+    p = dict(p)
+    if not p["policy_path"]:
+        p["policy_path"] = default_policy_path(p["task"], p["action_space"])
+    timeouts = {k: float(v) for k, v in p.items() if "timeout" in k}
+    try:
+        if p["task"] == "obstacle":
+            from controller_node.action_spaces import RMP_SPACE
+            from policy_node.obstacle.runtime import ObstacleRuntime, ObstacleRuntimeConfig
+            if p["action_space"] != RMP_SPACE:
+                raise ValueError(f"task obstacle acts in the RMP space, configured action_space is "
+                                 f"{p['action_space']!r}")
+            return ObstacleRuntime(ObstacleRuntimeConfig(
+                policy_path=p["policy_path"], joint_state_timeout=timeouts["joint_state_timeout"],
+                latent_timeout=timeouts["latent_timeout"], goal_timeout=timeouts["goal_timeout"]))
+        from policy_node.runtime import PolicyRuntime, RuntimeConfig
+        timeouts.pop("latent_timeout")
+        return PolicyRuntime(RuntimeConfig(**{**{k: v for k, v in p.items() if "timeout" not in k}, **timeouts}))
+    except (ValueError, FileNotFoundError, KeyError) as e:
+        raise ConfigError(str(e)) from e
 
 
 def _make_node():
@@ -48,12 +76,11 @@ def _make_node():
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
-    from msg_defs.msg import PolicyAction
+    from msg_defs.msg import LatentState, PolicyAction
     from policy_node.observation import box_yaw
-    from policy_node.runtime import PolicyRuntime, RuntimeConfig
     from sim_bridge import panda_limits
-    from sim_bridge.topics import (GOAL, GT_OBJECT_POSE, JOINT_STATES, OBJECT_POSITION, POLICY_ACTION,
-                                   WORLD_FRAME, qos_for)
+    from sim_bridge.topics import (GOAL, GT_OBJECT_POSE, JOINT_STATES, LATENT_STATE, OBJECT_POSITION,
+                                   POLICY_ACTION, WORLD_FRAME, qos_for)
 
     class PolicyNode(Node):
         def __init__(self) -> None:
@@ -61,18 +88,14 @@ def _make_node():
             p = {name: self.declare_parameter(name, default).value for name, default in (
                 ("policy_path", ""), ("task", "reach"), ("action_space", "JV"), ("observation_spec", ""),
                 ("object_source", "tracker"), ("rate_hz", 60.0), ("joint_state_timeout", 0.1),
-                ("object_timeout", 0.25), ("goal_timeout", 0.0))}
+                ("object_timeout", 0.25), ("latent_timeout", 0.25), ("goal_timeout", 0.0))}
             rate = float(p.pop("rate_hz"))
             if not 0.0 < rate <= 1000.0:
                 raise ConfigError(f"rate_hz must be in (0, 1000], got {rate}")
-            if not p["policy_path"]:
-                p["policy_path"] = default_policy_path(p["task"], p["action_space"])
-            try:
-                self.runtime = PolicyRuntime(RuntimeConfig(**{k: (float(v) if "timeout" in k else v)
-                                                              for k, v in p.items()}))
-            except (ValueError, FileNotFoundError) as e:
-                raise ConfigError(str(e)) from e
+            self.runtime = make_runtime(p)
             self.config = self.runtime.config
+            self.task = p["task"]
+            self.action_space = p["action_space"]
             self._index = {name: i for i, name in enumerate(panda_limits.JOINT_NAMES)}
             self.seq = 0
             self.published = 0
@@ -88,6 +111,8 @@ def _make_node():
                 else:
                     self.create_subscription(PoseStamped, GT_OBJECT_POSE.name, self.on_object_pose,
                                              qos_for(GT_OBJECT_POSE))
+            if self.task == "obstacle":
+                self.create_subscription(LatentState, LATENT_STATE.name, self.on_latent, qos_for(LATENT_STATE))
             self.rate = rate
             self._last_step = None
             # On simulation time every joint state also triggers the step it starts, so
@@ -98,10 +123,14 @@ def _make_node():
             self._state_stamp = 0.0
             self.create_timer(1.0 / rate, self.on_timer)
             info = self.runtime.info
-            self.get_logger().info(
-                f"policy {self.config.policy_path}: {info['task']}/{info['action_space']}, seed {info.get('seed')}, "
-                f"{info.get('steps')} steps, observation {self.runtime.spec.name} v{self.runtime.spec.version}; "
-                f"publishing {POLICY_ACTION.name} at {rate:g} Hz")
+            if self.task == "obstacle":
+                what = (f"obstacle/RMP {info['mode']} ({info['algorithm']}), {info['training']['steps']} steps, "
+                        f"latent {self.runtime.latent_dim}-D")
+            else:
+                what = (f"{info['task']}/{info['action_space']}, seed {info.get('seed')}, {info.get('steps')} steps, "
+                        f"observation {self.runtime.spec.name} v{self.runtime.spec.version}")
+            self.get_logger().info(f"policy {self.config.policy_path}: {what}; "
+                                   f"publishing {POLICY_ACTION.name} at {rate:g} Hz")
 
         def _now(self) -> float:
             now = self.get_clock().now().nanoseconds * 1e-9
@@ -166,6 +195,12 @@ def _make_node():
             except ValueError as e:
                 self._drop("object pose", str(e))
 
+        def on_latent(self, msg) -> None:
+            try:
+                self.runtime.set_latent(np.asarray(msg.mean, dtype=float), self._now())
+            except ValueError as e:
+                self._drop("latent", str(e))
+
         def on_timer(self) -> None:
             now = self._now()
             step = int(np.floor(now * self.rate + 1e-6))
@@ -187,7 +222,7 @@ def _make_node():
             msg = PolicyAction()
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(round(now * 1e9)), 1_000_000_000)
             msg.header.frame_id = WORLD_FRAME
-            msg.action_space = self.config.action_space
+            msg.action_space = self.action_space
             msg.data = action.tolist()
             msg.seq = self.seq
             self.seq += 1

@@ -30,6 +30,7 @@ class Counters:
     steps: int = 0
     commands_late: int = 0  # realtime: steps that held the previous command; lockstep: states republished
     steps_missed: int = 0  # realtime: steps run more than one period after their wall-clock deadline
+    obstacle_collisions: int = 0  # obstacle scene: contacts of the arm with an obstacle begun
 
 
 class BridgeCore:
@@ -43,6 +44,7 @@ class BridgeCore:
         self.robot = RobotSide(watchdog_period, brake_damping, PHYSICS_DT, torque_rate_limit)
         self.counters = Counters()
         self._fresh = False
+        self._touching = False  # the arm touched an obstacle at the last step
 
     @property
     def task(self) -> str:
@@ -64,6 +66,13 @@ class BridgeCore:
         self.sim.step(tau)
         self.counters.steps += 1
         events += self.robot.check_joint_limits(self.sim.q)
+        if self.sim.task == "obstacle":
+            touching = self.sim.in_collision_with_obstacle()
+            if touching and not self._touching:
+                self.counters.obstacle_collisions += 1
+                events.append(Event("obstacle_collision", f"the arm touches an obstacle at t = {self.sim.time:.3f} s "
+                                    f"({self.counters.obstacle_collisions} so far)"))
+            self._touching = touching
         return events
 
     def reset(self, task: str = "", seed: int | None = None) -> Episode:
@@ -79,6 +88,7 @@ class BridgeCore:
             episode = self.sim.reset(seed)
         self.robot.reset()
         self._fresh = False
+        self._touching = False
         return episode
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -30,8 +30,9 @@ PROFILES: dict[str, Profile] = {
                      "reach a goal with the shipped JV policy; lockstep sim time"),
     "push": Profile("push", ("sim_bridge", "controller", "policy", "thor_tracker"), "push",
                     "push the box to the goal; the policy gets the box position from THOR"),
+    "obstacle": Profile("obstacle", ("sim_bridge", "controller", "vae_encoder", "policy"), "obstacle",
+                        "reach past obstacles: camera -> beta-VAE latent -> TD3 policy -> RMP controller"),
 }
-# The obstacle profile (beta-VAE + RMP space) waits for its shipped policy and node wiring.
 
 RECORDER = "bag_recorder"
 SIM_PROFILES = ("nominal", "gap")
@@ -100,7 +101,9 @@ def run_params(profile: Profile, base: dict[str, Any], seed: int | None = None,
             params["policy"].get("action_space") != params["controller"].get("action_space"):
         raise ValueError("policy and controller must run the same action_space")
     nodes = [n for n in profile.nodes if n not in without]
-    if "policy" in nodes and "controller" in nodes:
+    if "policy" in nodes and "controller" in nodes and profile.task == "obstacle":
+        apply_obstacle_policy_requirements(params, nodes)
+    elif "policy" in nodes and "controller" in nodes:
         apply_policy_controller_config(params["policy"], params["controller"], profile.task)
     if "thor_tracker" in nodes:
         tracker = params["thor_tracker"]
@@ -134,6 +137,24 @@ def apply_policy_controller_config(policy: dict[str, Any], controller: dict[str,
             raise ValueError(f"policy {path} was trained with controller {key} {value}, "
                              f"the params file sets {controller[key]}")
         controller[key] = value
+
+
+def apply_obstacle_policy_requirements(params: dict[str, Any], nodes: list[str]) -> None:
+    """Run the controller's goal attractor as the obstacle policy was trained (on for RPL, off for
+    VL) and the encoder node on the very weights the policy was trained with (its manifest)."""
+    from policy_node.obstacle.runtime import DEFAULT_POLICY, deployment_requirements
+
+    path = params["policy"].get("policy_path") or str(DEFAULT_POLICY)
+    for node, needed in deployment_requirements(Path(path)).items():
+        if node not in nodes:
+            continue
+        section = params.setdefault(node, {})
+        for key, value in needed.items():
+            given = section.get(key)
+            if given not in (None, "") and given != value:
+                raise ValueError(f"obstacle policy {path} needs {node} {key} {value!r}, "
+                                 f"the params file sets {given!r}")
+            section[key] = value
 
 
 def write_params(params: dict[str, Any], path: Path) -> Path:

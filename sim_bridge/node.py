@@ -224,7 +224,7 @@ def _node_class():
 
         def _step_and_publish(self, count_held_as_late: bool = True) -> None:
             for event in self.core.step(count_held_as_late):
-                if event.event in ("watchdog_brake", "joint_limit"):
+                if event.event in ("watchdog_brake", "joint_limit", "obstacle_collision"):
                     self.get_logger().warning(event.detail)
                 else:
                     self.get_logger().info(event.detail)

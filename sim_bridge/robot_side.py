@@ -37,7 +37,8 @@ LIMIT_MARGIN = 1e-3  # rad
 
 @dataclass
 class Event:
-    """Something the robot reports: watchdog_brake, watchdog_release, joint_limit, rejected_command."""
+    """Something the robot reports: watchdog_brake, watchdog_release, joint_limit, rejected_command
+    (and, from :class:`sim_bridge.bridge_core.BridgeCore`, obstacle_collision)."""
     event: str
     detail: str
 

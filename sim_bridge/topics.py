@@ -41,7 +41,7 @@ CLOCK_TOPIC = Topic("/clock", "rosgraph_msgs/msg/Clock", CLOCK, "simulation time
 BRIDGE_STATUS = Topic("/sim/status", "msg_defs/msg/BridgeStatus", STATUS,
                       "sim bridge counters at 10 Hz")
 EPISODE_EVENTS = Topic("/sim/events", "msg_defs/msg/EpisodeEvent", STATUS,
-                       "resets, watchdog braking, rejected commands, joint-limit hits")
+                       "resets, watchdog braking, rejected commands, joint-limit hits, obstacle contacts")
 GT_EE_POSE = Topic("/sim/ground_truth/ee_pose", "geometry_msgs/msg/PoseStamped", SENSOR,
                    "evaluation only: TCP pose in the world frame")
 GT_OBJECT_POSE = Topic("/sim/ground_truth/object_pose", "geometry_msgs/msg/PoseStamped", SENSOR,

@@ -106,3 +106,71 @@ def test_push_graph_runs_the_tracker_in_the_loop(tmp_path):
     assert np.median(errors) < 0.02, f"tracker median error {np.median(errors) * 100:.1f} cm"
     assert action_rate == pytest.approx(60.0, rel=0.05), "the lockstep policy barrier keeps the policy at 60 Hz"
 
+
+
+OBSTACLE_SEED = 0
+
+
+def _ros_free_obstacle_episode(seed: int) -> dict:
+    """The shipped obstacle policy's episode ``seed`` in PandaObstacle-v0: what the graph must reproduce."""
+    from policy_node.obstacle.env import PandaObstacleEnv
+    from policy_node.obstacle.per_td3 import PERTD3
+    from policy_node.obstacle.runtime import DEFAULT_POLICY, deployment_requirements
+
+    needs = deployment_requirements(DEFAULT_POLICY)
+    env = PandaObstacleEnv(n_obstacles=1, baseline=needs["controller"]["rmp_baseline"], seed=0,
+                           encoder_weights=needs["vae_encoder"]["weights_path"])
+    model = PERTD3.load(DEFAULT_POLICY, device="cpu")
+    try:
+        obs, _ = env.reset(options={"episode_seed": seed})
+        start = float(np.linalg.norm(env.sim.tcp_position() - env.sim.goal))
+        for k in range(env.max_episode_steps):
+            obs, _, terminated, truncated, info = env.step(model.predict(obs, deterministic=True)[0])
+            if terminated or truncated:
+                break
+    finally:
+        env.close()
+    return {"start": start, "steps": k + 1, "collision": info["collision"], "success": info["is_success"]}
+
+
+def test_obstacle_graph_encodes_each_image_and_reproduces_the_ros_free_episode(tmp_path):
+    expected = _ros_free_obstacle_episode(OBSTACLE_SEED)
+    watched = [topics.CAMERA_IMAGE, topics.LATENT_STATE, topics.POLICY_ACTION, topics.GT_EE_POSE, topics.GOAL,
+               topics.EPISODE_EVENTS]
+    observer = Observer(watched)
+    try:
+        with running_graph(tmp_path, "obstacle", {}, seed=OBSTACLE_SEED) as launcher:
+            assert observer.wait_for(topics.POLICY_ACTION, 1, timeout=120), "no action within 120 s"
+            first_action = stamp(observer.get(topics.POLICY_ACTION)[0][2])
+            horizon = first_action + expected["steps"] / 60.0 + 0.3
+            assert observer.wait_sim(horizon, timeout=180), f"sim time at {observer.now():.3f} s"
+            assert set(launcher.running) == {"sim_bridge", "controller", "vae_encoder", "policy"}
+            found = _types(observer)
+    finally:
+        observer.close()
+    for topic in (topics.LATENT_STATE, topics.POLICY_ACTION, topics.CAMERA_IMAGE, topics.EPISODE_EVENTS):
+        assert found.get(topic.name) == topic.type, f"{topic.name}: {found.get(topic.name)}"
+    t0, t1 = first_action + 0.1, horizon - 0.1
+    # One latent per camera image, stamped like its image, at the camera's 30 Hz of sim time.
+    images = {stamp(m) for _, _, m in observer.get(topics.CAMERA_IMAGE)}
+    latents = [m for _, _, m in observer.get(topics.LATENT_STATE) if t0 <= stamp(m) < t1]
+    assert latents and all(stamp(m) in images and len(m.mean) == 16 for m in latents)
+    assert sim_rate(observer.get(topics.LATENT_STATE), t0, t1) == pytest.approx(30.0, rel=0.15)
+    actions = [m for _, _, m in observer.get(topics.POLICY_ACTION)]
+    assert all(m.action_space == "RMP" and len(m.data) == 7 for m in actions)
+    assert seq_rate(observer.get(topics.POLICY_ACTION), t0, t1) == pytest.approx(60.0, rel=0.05)
+    # The episode of the ROS-free evaluation, through the graph: the TCP heads for the goal and the
+    # episode ends as it ended there (the shipped policy, 0 % in its evaluation, hits the obstacle).
+    goal = observer.get(topics.GOAL)[-1][2].point
+    ee = [(stamp(m), m.pose.position) for _, _, m in observer.get(topics.GT_EE_POSE)]
+    distance = lambda p: float(np.linalg.norm([p.x - goal.x, p.y - goal.y, p.z - goal.z]))  # noqa: E731
+    start = distance(min(ee, key=lambda e: abs(e[0] - first_action))[1])
+    assert start == pytest.approx(expected["start"], abs=0.01)
+    halfway = distance(min(ee, key=lambda e: abs(e[0] - (first_action + expected["steps"] / 120.0)))[1])
+    assert halfway < start - 0.03, (start, halfway)
+    collisions = [stamp(m) - first_action for _, _, m in observer.get(topics.EPISODE_EVENTS)
+                  if m.event == "obstacle_collision"]
+    if expected["collision"]:
+        assert collisions and abs(collisions[0] - expected["steps"] / 60.0) < 0.25, (collisions, expected)
+    else:
+        assert not [t for t in collisions if t < expected["steps"] / 60.0], (collisions, expected)

@@ -199,3 +199,27 @@ def test_bad_parameters_are_reported_by_name():
     for word in ("task", "mode", "image_width", "watchdog_period"):
         assert word in str(err.value)
     assert BridgeConfig(task="obstacle", n_obstacles=3).validate().n_obstacles == 3
+
+
+def test_the_bridge_core_reports_each_obstacle_contact_once_as_it_begins():
+    from sim_bridge.bridge_core import BridgeCore
+
+    core = BridgeCore("obstacle", seed=3, torque_rate_limit=False)
+    kin = PandaKinematics()
+
+    def drive() -> tuple[bool, list]:
+        """The straight drive to the goal of the test above, through the robot side."""
+        sim = core.sim
+        touching_before = sim.in_collision_with_obstacle()
+        core.submit(np.clip(kin.jacobian(sim.q)[:3].T @ (200.0 * (sim.goal - sim.tcp_position()))
+                            - 5.0 * sim.qd, -20, 20))
+        return touching_before, [e for e in core.step() if e.event == "obstacle_collision"]
+
+    steps = 0
+    while steps < 3000 and not drive()[1]:
+        steps += 1
+    assert steps < 3000 and core.counters.obstacle_collisions == 1
+    assert core.sim.in_collision_with_obstacle()
+    # Pressing on: an event again only where a contact begins anew, never while one lasts.
+    repeats = [touching for touching, events in (drive() for _ in range(100)) if events]
+    assert not any(repeats) and core.counters.obstacle_collisions == 1 + len(repeats)

@@ -6,7 +6,7 @@ straight start-goal segment. Action: the RMP space (:mod:`controller_node.rmp_sp
 a in [-1, 1]^7 -> reactive displacement d_q = 0.5 a rad) with the goal attractor on
 (``baseline=True``: residual policy learning, RPL) or off (vanilla learning, VL).
 
-Observation s_r = [q, qd, x, xd, z, x_g] (39 values, scaled: q - Q_NEUTRAL (rad), qd / 2
+Observation s_r = [q, qd, x, xd, z, x_g] (:mod:`policy_node.obstacle.observation`, shared with the policy node; 39 values, scaled: q - Q_NEUTRAL (rad), qd / 2
 (rad/s), 2 (x - c) with c = (0.5, 0, 0.3) m, 2 xd (m/s), z (16-D latent mean, tanh-bounded),
 2 (x_g - c)). x, xd: TCP position and velocity from q, qd by the Panda model. x_g is an
 addition to the thesis's s_r: the thesis fixes one goal for all episodes, this scene samples
@@ -39,9 +39,9 @@ import numpy as np
 
 from controller_node.action_spaces import RMP_SPACE, make_controller
 from policy_node.obstacle.latent import load_encoder
+from policy_node.obstacle.observation import obstacle_observation, observation_dim
 from policy_node.obstacle.rewards import obstacle_reward
 from policy_node.timing import boundary, check_rates
-from sim_bridge import panda_limits
 from sim_bridge.panda_model import PandaKinematics
 from sim_bridge.simulation import PandaSim
 
@@ -51,7 +51,6 @@ HOLD_STEPS = 30
 MAX_EPISODE_STEPS = 300
 CAMERA_HZ = 30
 IMAGE_SIZE = 128
-POSITION_CENTRE = np.array([0.5, 0.0, 0.3])
 
 
 class PandaObstacleEnv(gym.Env):
@@ -84,7 +83,7 @@ class PandaObstacleEnv(gym.Env):
         self.encoder = encoder
         self.latent_dim = int(encoder.latent_dim)
         self.kinematics = PandaKinematics()
-        self.obs_dim = 7 + 7 + 3 + 3 + self.latent_dim + 3
+        self.obs_dim = observation_dim(self.latent_dim)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (7,), dtype=np.float32)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.obs_dim,), dtype=np.float32)
         self._z = np.zeros(self.latent_dim)
@@ -161,10 +160,7 @@ class PandaObstacleEnv(gym.Env):
         self._z = np.asarray(self.encoder.encode(image)[0], dtype=float)
 
     def _observation(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        x, _ = self.kinematics.forward(q)
-        xd = self.kinematics.jacobian(q)[:3] @ qd
-        return np.concatenate([q - panda_limits.Q_NEUTRAL, 0.5 * qd, 2.0 * (x - POSITION_CENTRE), 2.0 * xd,
-                               self._z, 2.0 * (self.sim.goal - POSITION_CENTRE)]).astype(np.float32)
+        return obstacle_observation(self.kinematics, q, qd, self._z, self.sim.goal)
 
 
 def register_envs() -> None:
