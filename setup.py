@@ -10,7 +10,7 @@ EXECUTABLES = {
     "sim_bridge": "sim_bridge.node:main",
     "controller": "controller_node.node:main",
     "bag_recorder": "bags.recorder:main", "bag_replay": "bags.replay:main", "bag_metrics": "bags.metrics_cli:main", "bag_study": "bags.study:main",
-    "obstacle_train": "policy_node.obstacle.cli:train_main", "obstacle_eval": "policy_node.obstacle.cli:eval_main", "obstacle_report": "policy_node.obstacle.cli:report_main",
+    "obstacle_train": "policy_node.obstacle.cli:train_main", "obstacle_eval": "policy_node.obstacle.cli:eval_main", "obstacle_report": "policy_node.obstacle.cli:report_main", "obstacle_ship": "policy_node.obstacle.cli:ship_main",
     "vae_encoder": "policy_node.perception.node:main", "vae_collect": "policy_node.perception.cli:collect_main", "vae_train": "policy_node.perception.cli:train_main", "vae_evaluate": "policy_node.perception.cli:evaluate_main",
     "policy": "policy_node.node:main", "policy_train": "policy_node.cli:train_main", "policy_eval": "policy_node.cli:eval_main", "policy_study": "policy_node.cli:study_main",
     "thor_tracker": "thor_tracker_node.node:main",

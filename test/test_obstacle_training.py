@@ -1,12 +1,15 @@
 """Prioritized replay (sampling by priority, importance weights, priority updates) and a short
-real TD3 run of the obstacle training command with its outputs."""
+real TD3 run of the obstacle training command with its outputs, and shipping a run."""
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 from gymnasium import spaces
 
 from policy_node.obstacle.per_td3 import PrioritizedReplayBuffer
+
+SHIPPED_ENCODER = Path(__file__).resolve().parents[1] / "policy_node" / "obstacle" / "policies" / "RPL" / "vae_encoder.pt"
 
 
 def _buffer(n=4):
@@ -53,3 +56,32 @@ def test_short_td3_run_writes_model_episodes_and_manifest(tmp_path):
     from policy_node.obstacle.per_td3 import PERTD3
     model = PERTD3.load(path, device="cpu")
     assert model.actor.mu[0].out_features == 100  # two hidden layers of 100
+
+
+def test_ship_copies_the_policy_its_encoder_and_its_evaluation(tmp_path):
+    import hashlib
+
+    from policy_node.obstacle.evaluation import evaluate_run
+    from policy_node.obstacle.store import ship
+    from policy_node.obstacle.training import ObstacleTrainConfig, train
+
+    run = tmp_path / "VL_run"
+    train(ObstacleTrainConfig(mode="VL", total_steps=150, learning_starts=100, encoder_weights="fresh"), run)
+    with pytest.raises(ValueError, match="no evaluation of run VL_run"):
+        ship(run, [], root=tmp_path / "policies")
+    record = json.loads((run / "train.json").read_text())
+    with pytest.raises(ValueError, match="encoder .* missing or changed"):
+        ship(run, [{"name": "VL_run", "episodes": []}], root=tmp_path / "policies")
+    # As if trained with a real encoder file: the shipped RPL's copy.
+    encoder = SHIPPED_ENCODER
+    record["encoder"] = {"weights": str(encoder), "sha256": hashlib.sha256(encoder.read_bytes()).hexdigest()}
+    (run / "train.json").write_text(json.dumps(record))
+    evaluation = evaluate_run(run, n_episodes=1)
+    shipped = ship(run, [evaluation], root=tmp_path / "policies")
+    manifest = json.loads(shipped.with_name("manifest.json").read_text())
+    assert shipped.parent.name == "VL" and manifest["mode"] == "VL" and manifest["action_space"] == "RMP"
+    assert manifest["policy_sha256"] == hashlib.sha256(shipped.read_bytes()).hexdigest()
+    assert shipped.with_name("vae_encoder.pt").read_bytes() == encoder.read_bytes()
+    assert manifest["evaluation_episodes"] == evaluation["episodes"]
+    from policy_node.obstacle.runtime import deployment_requirements
+    assert deployment_requirements(shipped)["controller"]["rmp_baseline"] is False

@@ -54,6 +54,17 @@ def eval_main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def ship_main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="obstacle_ship", description="copy a trained obstacle policy, the "
+                                "encoder it was trained with and its evaluation into policy_node/obstacle/policies")
+    p.add_argument("run", type=Path, help="run folder with model.zip and train.json")
+    p.add_argument("--eval", type=Path, required=True, help="JSON written by obstacle_eval (with this run)")
+    args = p.parse_args(argv)
+    from policy_node.obstacle.store import ship
+    print(f"shipped {ship(args.run, json.loads(args.eval.read_text()))}")
+    return 0
+
+
 def report_main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="obstacle_report", description="usage: training curves (PNG) and the "
                                 "results table (markdown) of obstacle-avoidance runs")
