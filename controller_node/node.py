@@ -280,40 +280,13 @@ def _make_node(rclpy_node_cls):
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = list(sys.argv if argv is None else argv)
-    user_args = argv[1:argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
-    if "-h" in user_args or "--help" in user_args:
-        print(USAGE)
-        return 0
-    if user_args:
-        print(f"controller: unexpected arguments {user_args}\n{USAGE}", file=sys.stderr)
-        return 2
-    import rclpy
-    from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
 
-    rclpy.init(args=argv)
-    try:
-        node = _make_node(Node)()
-    except Exception as error:  # ValueError from the checks, rclpy's parameter exceptions
-        print(f"controller: invalid parameters: {error}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    executor = EventsExecutor()
-    executor.add_node(node)
-    try:
-        # EventsExecutor.spin() of this rclpy (7.1.5) runs timers once at most; spin_once works.
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, Exception) as error:  # ExternalShutdownException on SIGINT
-        if not isinstance(error, KeyboardInterrupt) and type(error).__name__ != "ExternalShutdownException":
-            raise
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
-
+    from sim_bridge.node_main import run_node
+    # Any construction error is a configuration error: ValueError from the checks, rclpy's
+    # parameter exceptions for a parameter of the wrong type.
+    return run_node("controller", USAGE, (sys.argv[1:] if argv is None else argv[1:]),
+                    lambda: _make_node(Node)(), config_errors=(Exception,))
 
 if __name__ == "__main__":
     sys.exit(main())

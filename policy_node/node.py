@@ -233,43 +233,20 @@ def _make_node():
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = list(sys.argv[1:] if argv is None else argv)
-    own = args[:args.index("--ros-args")] if "--ros-args" in args else args
-    if "-h" in own or "--help" in own:
-        print(USAGE)
-        return 0
-    if own:
-        print(f"policy: unknown arguments {own}\n{USAGE}", file=sys.stderr)
-        return 2
+    from sim_bridge.node_main import run_node
 
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.experimental import EventsExecutor
-
-    rclpy.init(args=["policy", *args])
-    node = None
-    try:
-        try:
-            node = _make_node()()
-        except ConfigError as e:
-            rclpy.logging.get_logger("policy").fatal(f"configuration error: {e}")
-            return 2
+    def executor_for(node):
         # EventsExecutor (low latency) for wall time; its timers do not follow /clock,
         # so on simulation time the node spins a SingleThreadedExecutor.
-        sim_time = node.get_parameter("use_sim_time").value
-        executor = SingleThreadedExecutor() if sim_time else EventsExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.get_logger().info(f"published {node.published} actions, dropped {node.dropped} messages")
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return 0
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.experimental import EventsExecutor
+        return SingleThreadedExecutor() if node.get_parameter("use_sim_time").value else EventsExecutor()
 
+    def on_exit(node) -> None:
+        print(f"[policy] published {node.published} actions, dropped {node.dropped} messages", flush=True)
+
+    return run_node("policy", USAGE, argv, lambda: _make_node()(), config_errors=(ConfigError,),
+                    executor_for=executor_for, on_exit=on_exit)
 
 if __name__ == "__main__":
     sys.exit(main())

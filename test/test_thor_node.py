@@ -151,5 +151,5 @@ def test_node_tracks_at_camera_rate_and_reports_a_lost_track(install_dir, tmp_pa
 def test_node_rejects_an_invalid_configuration_with_a_clear_error(install_dir):
     result = subprocess.run([str(executable("thor_tracker")), "--ros-args", "-p",
                              "lower_bound_type:=loose"], capture_output=True, text=True, timeout=60)
-    assert result.returncode == 1
+    assert result.returncode == 2
     assert "lower_bound_type" in result.stderr

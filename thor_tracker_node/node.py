@@ -11,8 +11,6 @@ on /tracker/object_position. A score below ``lost_threshold`` is published as
 """
 from __future__ import annotations
 
-import sys
-
 USAGE = """usage: thor_tracker [--help] [--ros-args --params-file thor_tracker.yaml]
 
 THOR object tracker node (thesis chapter 4).
@@ -28,40 +26,13 @@ parameters (see thor_tracker_node/config/thor_tracker.yaml for defaults and mean
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    ros_args_at = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
-    if any(a in ("-h", "--help") for a in argv[:ros_args_at]):
-        print(USAGE)
-        return 0
-    if argv[:ros_args_at]:
-        print(f"thor_tracker: unknown arguments {argv[:ros_args_at]}\n{USAGE}", file=sys.stderr)
-        return 2
+    from sim_bridge.node_main import run_node
 
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-    from rclpy.experimental import EventsExecutor
+    def make_node():
+        from thor_tracker_node.ros_node import ThorTrackerNode
+        return ThorTrackerNode()
 
-    from thor_tracker_node.ros_node import ThorTrackerNode
-    rclpy.init(args=sys.argv if argv is None else ["thor_tracker", *argv])
-    try:
-        node = ThorTrackerNode()
-    except ValueError as err:  # invalid configuration: say why and stop
-        print(f"thor_tracker: invalid configuration: {err}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 1
-    executor = EventsExecutor()
-    executor.add_node(node)
-    try:
-        # EventsExecutor.spin() of these rclpy wheels delivers no subscription
-        # callbacks (measured); spin_once in a loop does, with the same latency.
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node("thor_tracker", USAGE, argv, make_node, config_errors=(ValueError,))
 
 
 if __name__ == "__main__":

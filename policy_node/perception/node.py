@@ -103,45 +103,13 @@ def _make_node():
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = list(sys.argv[1:] if argv is None else argv)
-    own = args[:args.index("--ros-args")] if "--ros-args" in args else args
-    if "-h" in own or "--help" in own:
-        print(USAGE)
-        return 0
-    if own:
-        print(f"vae_encoder: unknown arguments {own}\n{USAGE}", file=sys.stderr)
-        return 2
+    from sim_bridge.node_main import run_node
 
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-    from rclpy.experimental import EventsExecutor
+    def on_exit(node) -> None:
+        print(f"[vae_encoder] published {node.published} latents, rejected {node.rejected} images", flush=True)
 
-    rclpy.init(args=["vae_encoder", *args])
-    node = None
-    try:
-        try:
-            node = _make_node()()
-        except (ConfigError, FileNotFoundError) as e:
-            rclpy.logging.get_logger("vae_encoder").fatal(f"configuration error: {e}")
-            return 2
-        executor = EventsExecutor()
-        executor.add_node(node)
-        # EventsExecutor.spin() of this rclpy never delivered subscription callbacks
-        # here (measured); spin_once in a loop does, with the same low latency.
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            # The context may already be shut down (SIGINT): /rosout is gone, stdout is not.
-            print(f"[vae_encoder] published {node.published} latents, rejected {node.rejected} images",
-                  flush=True)
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return 0
-
+    return run_node("vae_encoder", USAGE, argv, lambda: _make_node()(),
+                    config_errors=(ConfigError, FileNotFoundError), on_exit=on_exit)
 
 if __name__ == "__main__":
     sys.exit(main())
