@@ -139,10 +139,8 @@ class PandaEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         options = options or {}
-        episode_seed = options.get("episode_seed")
-        if episode_seed is None:
-            episode_seed = int(self.np_random.integers(0, 2**31 - 1))
-        self.core.reset(seed=int(episode_seed))
+        episode_seed = episode_seed_of(options, self.np_random)
+        self.core.reset(seed=episode_seed)
         if "goal" in options:
             if self.task != "reach":
                 raise ValueError("a goal option is for reach; push episodes are chosen by episode_seed")
@@ -208,6 +206,12 @@ class PandaEnv(gym.Env):
         position, quaternion = sim.box_pose()
         return self.builder.build(q, qd, sim.goal, box_position=position,
                                   box_yaw_rad=box_yaw(quaternion) if self.obs_spec.box_orientation else None)
+
+
+def episode_seed_of(options: dict[str, Any], np_random: np.random.Generator) -> int:
+    """The simulator episode a reset runs: ``options["episode_seed"]``, else one drawn from the env's RNG."""
+    episode_seed = options.get("episode_seed")
+    return int(np_random.integers(0, 2**31 - 1) if episode_seed is None else episode_seed)
 
 
 def box_lost(position: np.ndarray, speed: float) -> bool:

@@ -40,6 +40,7 @@ import numpy as np
 from controller_node.action_spaces import RMP_SPACE, make_controller
 from policy_node.obstacle.latent import load_encoder
 from policy_node.obstacle.observation import obstacle_observation, observation_dim
+from policy_node.envs import episode_seed_of
 from policy_node.obstacle.rewards import obstacle_reward
 from policy_node.timing import boundary, check_rates
 from sim_bridge.panda_model import PandaKinematics
@@ -97,10 +98,8 @@ class PandaObstacleEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         options = options or {}
-        episode_seed = options.get("episode_seed")
-        if episode_seed is None:
-            episode_seed = int(self.np_random.integers(0, 2**31 - 1))
-        self.sim.reset(seed=int(episode_seed))
+        episode_seed = episode_seed_of(options, self.np_random)
+        self.sim.reset(seed=episode_seed)
         q, qd = self.sim.q, self.sim.qd
         self.controller.reset(q, qd)
         self.controller.set_goal(self.sim.goal)
