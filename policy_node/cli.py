@@ -109,12 +109,13 @@ def study_main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-train", action="store_true", help="only aggregate the runs that exist")
     p.add_argument("--ship", action="store_true", help="ship the best-evaluated seed of every space")
     p.add_argument("--out", type=Path, default=RESULTS)
+    p.add_argument("--runs", type=Path, default=RUNS, help="runs root: <runs>/<task>/<space>/seed<k>")
     args = p.parse_args(argv)
     from policy_node.study import run_study
 
     run_study(task=args.task, spaces=args.spaces, seeds=args.seeds, steps=args.steps, stages=args.stages,
               jobs=args.jobs, train_missing=not args.no_train, ship_best=args.ship, out=args.out,
-              control_hz=args.control_hz, profile=args.profile, runs=RUNS)
+              control_hz=args.control_hz, profile=args.profile, runs=args.runs)
     return 0
 
 
