@@ -11,7 +11,10 @@ from test_graph_support import Observer, policy_path, running_graph, seq_rate, s
 # (PandaEnv reach, nominal, episode_seed 2); the episode is 200 policy steps = 3.33 s.
 REACH_SEED = 2
 EPISODE = 200 / 60.0
+# Seed PUSH_SEED's box reaches its goal with the push JV policy in the ROS-free evaluation with
+# the deployment controller (PandaEnv push, nominal, 1 kHz, safety layer on); 400 policy steps.
 PUSH_SEED = 0
+PUSH_EPISODE = 400 / 60.0
 
 
 def _types(observer: Observer) -> dict[str, str]:
@@ -76,23 +79,24 @@ def test_reach_graph_episode_reaches_the_goal(reach_run):
     assert distance < 0.05, f"TCP {distance * 100:.1f} cm from the goal after one episode"
 
 
-def test_push_graph_runs_the_tracker_in_the_loop(tmp_path):
+def test_push_graph_with_the_tracker_in_the_loop_pushes_the_box_to_its_goal(tmp_path):
     overrides = {"policy": {"policy_path": str(policy_path("push")), "object_source": "tracker"}}
     watched = [topics.CAMERA_IMAGE, topics.TRACKED_OBJECT, topics.OBJECT_POSITION, topics.POLICY_ACTION,
-               topics.GT_OBJECT_POSE]
+               topics.GT_OBJECT_POSE, topics.GOAL]
     observer = Observer(watched)
     try:
         with running_graph(tmp_path, "push", overrides, seed=PUSH_SEED) as launcher:
             assert observer.wait_for(topics.POLICY_ACTION, 1, timeout=120), "no action within 120 s"
             first_action = stamp(observer.get(topics.POLICY_ACTION)[0][2])
-            assert observer.wait_sim(first_action + 2.0, timeout=120), f"sim time at {observer.now():.3f} s"
+            end = first_action + PUSH_EPISODE
+            assert observer.wait_sim(end + 0.05, timeout=240), f"sim time at {observer.now():.3f} s"
             assert set(launcher.running) == {"sim_bridge", "controller", "policy", "thor_tracker"}
             found = _types(observer)
     finally:
         observer.close()
     for topic in (topics.TRACKED_OBJECT, topics.OBJECT_POSITION, topics.GT_OBJECT_POSE):
         assert found.get(topic.name) == topic.type
-    t0, t1 = first_action + 0.3, first_action + 2.0
+    t0, t1 = first_action + 0.3, end
     assert sim_rate(observer.get(topics.CAMERA_IMAGE), t0, t1) == pytest.approx(30.0, rel=0.15)
     assert sim_rate(observer.get(topics.OBJECT_POSITION), t0, t1) == pytest.approx(30.0, rel=0.2)
     action_rate = seq_rate(observer.get(topics.POLICY_ACTION), t0, t1)
@@ -105,7 +109,11 @@ def test_push_graph_runs_the_tracker_in_the_loop(tmp_path):
         errors.append(np.hypot(m.point.x - p.x, m.point.y - p.y))
     assert np.median(errors) < 0.02, f"tracker median error {np.median(errors) * 100:.1f} cm"
     assert action_rate == pytest.approx(60.0, rel=0.05), "the lockstep policy barrier keeps the policy at 60 Hz"
-
+    # The episode: the box ends within 5 cm of its goal (on the table plane), seen by the tracker only.
+    goal = observer.get(topics.GOAL)[-1][2].point
+    final = min(truth, key=lambda e: abs(e[0] - end))[1]
+    distance = np.hypot(final.x - goal.x, final.y - goal.y)
+    assert distance < 0.05, f"box {distance * 100:.1f} cm from its goal after one episode"
 
 
 OBSTACLE_SEED = 0
@@ -121,16 +129,18 @@ def _ros_free_obstacle_episode(seed: int) -> dict:
     env = PandaObstacleEnv(n_obstacles=1, baseline=needs["controller"]["rmp_baseline"], seed=0,
                            encoder_weights=needs["vae_encoder"]["weights_path"])
     model = PERTD3.load(DEFAULT_POLICY, device="cpu")
+    tcp = []
     try:
         obs, _ = env.reset(options={"episode_seed": seed})
-        start = float(np.linalg.norm(env.sim.tcp_position() - env.sim.goal))
+        tcp.append(env.sim.tcp_position())
         for k in range(env.max_episode_steps):
             obs, _, terminated, truncated, info = env.step(model.predict(obs, deterministic=True)[0])
+            tcp.append(env.sim.tcp_position())
             if terminated or truncated:
                 break
     finally:
         env.close()
-    return {"start": start, "steps": k + 1, "collision": info["collision"], "success": info["is_success"]}
+    return {"tcp": np.array(tcp), "steps": k + 1, "collision": info["collision"], "success": info["is_success"]}
 
 
 def test_obstacle_graph_encodes_each_image_and_reproduces_the_ros_free_episode(tmp_path):
@@ -138,12 +148,13 @@ def test_obstacle_graph_encodes_each_image_and_reproduces_the_ros_free_episode(t
     watched = [topics.CAMERA_IMAGE, topics.LATENT_STATE, topics.POLICY_ACTION, topics.GT_EE_POSE, topics.GOAL,
                topics.EPISODE_EVENTS]
     observer = Observer(watched)
+    duration = expected["steps"] / 60.0
     try:
         with running_graph(tmp_path, "obstacle", {}, seed=OBSTACLE_SEED) as launcher:
             assert observer.wait_for(topics.POLICY_ACTION, 1, timeout=120), "no action within 120 s"
             first_action = stamp(observer.get(topics.POLICY_ACTION)[0][2])
-            horizon = first_action + expected["steps"] / 60.0 + 0.3
-            assert observer.wait_sim(horizon, timeout=180), f"sim time at {observer.now():.3f} s"
+            horizon = first_action + duration + 0.3
+            assert observer.wait_sim(horizon, timeout=240), f"sim time at {observer.now():.3f} s"
             assert set(launcher.running) == {"sim_bridge", "controller", "vae_encoder", "policy"}
             found = _types(observer)
     finally:
@@ -159,18 +170,20 @@ def test_obstacle_graph_encodes_each_image_and_reproduces_the_ros_free_episode(t
     actions = [m for _, _, m in observer.get(topics.POLICY_ACTION)]
     assert all(m.action_space == "RMP" and len(m.data) == 7 for m in actions)
     assert seq_rate(observer.get(topics.POLICY_ACTION), t0, t1) == pytest.approx(60.0, rel=0.05)
-    # The episode of the ROS-free evaluation, through the graph: the TCP heads for the goal and the
-    # episode ends as it ended there (the shipped policy, 0 % in its evaluation, hits the obstacle).
-    goal = observer.get(topics.GOAL)[-1][2].point
-    ee = [(stamp(m), m.pose.position) for _, _, m in observer.get(topics.GT_EE_POSE)]
-    distance = lambda p: float(np.linalg.norm([p.x - goal.x, p.y - goal.y, p.z - goal.z]))  # noqa: E731
-    start = distance(min(ee, key=lambda e: abs(e[0] - first_action))[1])
-    assert start == pytest.approx(expected["start"], abs=0.01)
-    halfway = distance(min(ee, key=lambda e: abs(e[0] - (first_action + expected["steps"] / 120.0)))[1])
-    assert halfway < start - 0.03, (start, halfway)
+    # The ROS-free episode, through the graph: the same TCP path over its first second (after that
+    # the latent's timing, a frame earlier or later than in training, lets a 0 %-success policy's
+    # chaotic path part), and, where it ended within that second, the same end.
+    ee = [(stamp(m), np.array([m.pose.position.x, m.pose.position.y, m.pose.position.z]))
+          for _, _, m in observer.get(topics.GT_EE_POSE)]
+    window = min(expected["steps"], 60)
+    path = np.array([min(ee, key=lambda e: abs(e[0] - (first_action + k / 60.0)))[1] for k in range(window + 1)])
+    deviation = np.linalg.norm(path - expected["tcp"][:window + 1], axis=1)
+    assert deviation.max() < 0.03, f"graph TCP path {deviation.max() * 100:.1f} cm from the ROS-free one"
     collisions = [stamp(m) - first_action for _, _, m in observer.get(topics.EPISODE_EVENTS)
                   if m.event == "obstacle_collision"]
-    if expected["collision"]:
-        assert collisions and abs(collisions[0] - expected["steps"] / 60.0) < 0.25, (collisions, expected)
-    else:
-        assert not [t for t in collisions if t < expected["steps"] / 60.0], (collisions, expected)
+    if expected["collision"] and expected["steps"] <= 60:
+        assert collisions and abs(collisions[0] - duration) < 0.25, (collisions, duration)
+    if expected["success"]:
+        goal = observer.get(topics.GOAL)[-1][2].point
+        final = min(ee, key=lambda e: abs(e[0] - (first_action + duration)))[1]
+        assert np.linalg.norm(final - [goal.x, goal.y, goal.z]) < 0.05 and not collisions

@@ -1,6 +1,5 @@
 """The shipped encoder's latent moves with the obstacle (left vs right of the robot)."""
 import numpy as np
-import pytest
 import torch
 
 from policy_node.perception.brownian import BrownianConfig, BrownianJointVelocity
@@ -30,11 +29,6 @@ def _images_by_side() -> dict[str, list[np.ndarray]]:
     return found
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known gap: the shipped model (CPU budget: 8000 images, 1140 steps) reconstructs the arm but "
-    "not the few-pixel obstacles, and no latent dimension separates left from right obstacles by "
-    "more than the arm-induced spread (best gap/spread 0.47). strict: passing turns this red, so "
-    "the marker goes once a longer training run encodes the obstacles."))
 def test_some_latent_dimension_separates_left_from_right_obstacles():
     torch.set_num_threads(1)
     encoder = LatentEncoder()

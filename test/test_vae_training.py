@@ -31,8 +31,9 @@ def test_short_training_run_lowers_held_out_loss():
     torch.manual_seed(0)
     model = BetaVAE(VAEConfig(latent_dim=8))
     control = copy.deepcopy(model)
-    config = TrainConfig(steps=25, batch_size=24, log_every=5, eval_every=100,
-                         schedule=CapacitySchedule(gamma=100.0, capacity_max=10.0, anneal_steps=15))
+    # 40 steps: with the obstacle camera's closer view 25 steps lowered the loss by 2 % only.
+    config = TrainConfig(steps=40, batch_size=24, log_every=5, eval_every=100,
+                         schedule=CapacitySchedule(gamma=100.0, capacity_max=10.0, anneal_steps=20))
     history = train(model, train_set, held_set, config, progress=False)
     # The control sees the same images in training mode without updates, so its batch-norm
     # statistics adapt too: only learning separates the two.

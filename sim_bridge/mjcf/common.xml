@@ -1,4 +1,5 @@
-<!-- Shared parts of every scene: physics options, lights, table, floor, camera.
+<!-- Shared parts of every scene: physics options, lights, table, floor (each scene
+     places its own camera, named "scene").
      World frame (REP-103): x forward from the robot base, z up; the Panda's
      base (panda_link0) stands at the origin on the table top (z = 0). -->
 <mujoco model="panda_scene">
@@ -25,9 +26,5 @@
     <geom name="floor" type="plane" size="3 3 0.05" pos="0 0 -0.75" material="floor" contype="0" conaffinity="0"/>
     <!-- Table top at z = 0; 1.2 m deep, 1.5 m wide, 2 cm thick. -->
     <geom name="table" type="box" size="0.6 0.75 0.02" pos="0.4 0 -0.02" material="table" friction="0.5 0.005 0.0001"/>
-    <!-- Static RGB camera in front of the robot, looking back at the workspace
-         centre (0.4, 0, 0.2): x axis along world +y, optical axis along
-         (-1.1, 0, -0.7). -->
-    <camera name="scene" pos="1.5 0.0 0.9" xyaxes="0 1 0 -0.7 0 1.1" fovy="55"/>
   </worldbody>
 </mujoco>

@@ -28,6 +28,12 @@
     </default>
   </default>
   <worldbody>
+    <!-- Static RGB camera in front of the robot, closer than the reach/push camera:
+         the obstacles (3-6 cm) must cover enough of a 128x128 image for the beta-VAE
+         to encode them (from the reach/push camera, 1.6 m away, they took 5-8 pixels and
+         the trained VAE reconstructed the arm only). Looks back along (-0.7, 0, -0.15)
+         at the workspace in front of the robot; x axis along world +y. -->
+    <camera name="scene" pos="1.1 0.0 0.5" xyaxes="0 1 0 -0.15 0 0.7" fovy="50"/>
     <!-- Visual only: no collision. Red, as in the thesis' figures. -->
     <site name="goal" pos="0.5 0 0.3" size="0.02" type="sphere" rgba="0.9 0.1 0.1 0.8"/>
     <body name="obstacle0_cuboid" mocap="true" pos="0 0 -5"><geom name="obstacle0_cuboid" class="obstacle" type="box" size="0.04 0.04 0.04" material="obstacle0_cuboid"/></body>

@@ -3,6 +3,10 @@
 <mujoco model="push">
   <include file="common.xml"/>
   <worldbody>
+    <!-- Static RGB camera in front of the robot, looking back at the workspace
+         centre (0.4, 0, 0.2): x axis along world +y, optical axis along
+         (-1.1, 0, -0.7). -->
+    <camera name="scene" pos="1.5 0.0 0.9" xyaxes="0 1 0 -0.7 0 1.1" fovy="55"/>
     <body name="box" pos="0.5 0 0.03">
       <freejoint name="box"/>
       <!-- 8 x 8 x 6 cm pine box, 0.3 kg nominal. -->
