@@ -41,6 +41,8 @@ def train_main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, default=1, help="torch threads (1 on the shared machine)")
     p.add_argument("--box-orientation", action="store_true", help="push: observe the box yaw (ground truth only)")
     p.add_argument("--resume", action="store_true", help="continue the run's model.zip for --steps more steps")
+    p.add_argument("--init", type=Path, default=None,
+                   help="start from this trained model (a run's model.zip or checkpoints/ppo_<N>_steps.zip)")
     p.add_argument("--ppo", nargs="+", default=[], metavar="NAME=VALUE",
                    help="override PPO hyperparameters (training.PPO_HYPERPARAMETERS), e.g. gamma=0.99")
     args = p.parse_args(argv)
@@ -51,11 +53,15 @@ def train_main(argv: list[str] | None = None) -> int:
         name, _, value = item.partition("=")
         if name not in PPO_HYPERPARAMETERS or not value:
             p.error(f"--ppo {item!r}: expected NAME=VALUE with NAME one of {', '.join(PPO_HYPERPARAMETERS)}")
-        ppo[name] = type(PPO_HYPERPARAMETERS[name])(float(value))
+        default = PPO_HYPERPARAMETERS[name]
+        ppo[name] = float(value) if default is None else type(default)(float(value))
+    if args.init is not None and args.resume:
+        p.error("--init starts a new run from another model; --resume continues this run: not both")
 
     config = TrainConfig(task=args.task, action_space=args.space, seed=args.seed, total_steps=args.steps,
                          control_hz=args.control_hz, profile=args.profile, threads=args.threads,
-                         box_orientation=args.box_orientation, resume=args.resume, ppo=ppo)
+                         box_orientation=args.box_orientation, resume=args.resume, ppo=ppo,
+                         init=str(args.init) if args.init else "")
     out = args.out or run_dir(args.task, args.space, args.seed)
     command = "policy_train " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
     path = train(config, out, command=command)

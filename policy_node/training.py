@@ -44,6 +44,7 @@ PPO_HYPERPARAMETERS = {
     "ent_coef": 0.0,
     "vf_coef": 0.5,
     "max_grad_norm": 0.5,
+    "target_kl": None,  # SB3's default: no early stop of the epochs on the policy's KL
 }
 POLICY_KWARGS = {"net_arch": {"pi": [HIDDEN_UNITS] * 3, "vf": [HIDDEN_UNITS] * 3},
                  "log_std_init": -1.0}
@@ -62,6 +63,7 @@ class TrainConfig:
     threads: int = 1
     box_orientation: bool = False
     resume: bool = False  # continue the run's model.zip for total_steps more steps
+    init: str = ""  # a trained model (a run's model.zip or checkpoint) whose network this run starts from
     ppo: dict = field(default_factory=dict)  # overrides of PPO_HYPERPARAMETERS
     env_kwargs: dict = field(default_factory=dict)
 
@@ -137,6 +139,11 @@ def train(config: TrainConfig, out_dir: Path, command: str = "") -> Path:
     if previous is not None:
         # The reward normalisation statistics restart; the network and optimiser continue.
         model = PPO.load(out_dir / "model.zip", env=env, device="cpu")
+    elif config.init:
+        # The network and optimiser of another run, this run's hyperparameters (the extra
+        # arguments of load replace the saved ones before SB3 rebuilds its schedules and buffer).
+        model = PPO.load(config.init, env=env, device="cpu", seed=config.seed,
+                         **{**PPO_HYPERPARAMETERS, **config.ppo})
     else:
         model = PPO("MlpPolicy", env, seed=config.seed, verbose=0, device="cpu",
                     policy_kwargs=POLICY_KWARGS, **{**PPO_HYPERPARAMETERS, **config.ppo})
@@ -151,6 +158,11 @@ def train(config: TrainConfig, out_dir: Path, command: str = "") -> Path:
     path = out_dir / "model.zip"
     model.save(path)
     record = training_record(config, env, int(model.num_timesteps), wall, command)
+    if config.init:
+        from policy_node.policy_store import training_metadata
+        parent = training_metadata(Path(config.init))
+        record["initialised_from"] = {"model": str(config.init), "steps": parent["steps"],
+                                      "command": parent["command"], "ppo": parent.get("ppo")}
     if previous is not None:
         record["command"] = f"{previous['command']} && {command}"
         record["wall_time_s"] = round(previous["wall_time_s"] + wall, 1)

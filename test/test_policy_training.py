@@ -67,3 +67,19 @@ def test_goal_grid_spans_the_goal_region():
     assert grid.shape == (27, 3)
     np.testing.assert_allclose(grid.min(axis=0), [0.30, -0.30, 0.15])
     np.testing.assert_allclose(grid.max(axis=0), [0.65, 0.30, 0.55])
+
+
+def test_a_run_can_start_from_another_runs_checkpoint_with_its_own_hyperparameters(tmp_path):
+    from stable_baselines3 import PPO
+
+    first = TrainConfig(task="reach", action_space="JV", seed=0, total_steps=512, n_envs=1, checkpoint_every=256)
+    train(first, tmp_path / "first", command="first")
+    start = tmp_path / "first" / "checkpoints" / "ppo_256_steps.zip"
+    second = TrainConfig(**{**first.__dict__, "total_steps": 256, "init": str(start),
+                            "ppo": {"learning_rate": 1e-4, "target_kl": 0.02}})
+    path = train(second, tmp_path / "second", command="second")
+    record = json.loads((tmp_path / "second" / "train.json").read_text())
+    assert record["initialised_from"]["steps"] == 256 and record["initialised_from"]["model"] == str(start)
+    assert record["ppo"]["learning_rate"] == 1e-4 and record["ppo"]["target_kl"] == 0.02
+    model = PPO.load(path, device="cpu")
+    assert model.learning_rate == 1e-4 and model.target_kl == 0.02 and model.num_timesteps == 256
