@@ -74,6 +74,8 @@ def ship(model_path: Path, evaluation: dict, root: Path = POLICY_ROOT) -> Path:
                                         "observation_spec", "command")}
     info["profile"] = {"nominal_rotor": "nominal"}.get(info["profile"], info["profile"])  # envs.LEGACY_PROFILES
     info["controller_config"] = controller_config(train)
+    if "initialised_from" in train:  # a run started from another run's checkpoint: both commands
+        info["initialised_from"] = train["initialised_from"]
     info["evaluation"] = figures
     (dest / "policy.json").write_text(json.dumps(info, indent=2) + "\n")
     manifest_path = Path(root) / "manifest.json"
