@@ -148,8 +148,11 @@ def train(config: TrainConfig, out_dir: Path, command: str = "") -> Path:
         model = PPO("MlpPolicy", env, seed=config.seed, verbose=0, device="cpu",
                     policy_kwargs=POLICY_KWARGS, **{**PPO_HYPERPARAMETERS, **config.ppo})
     model.set_logger(configure(str(out_dir), ["csv", "tensorboard"]))
+    origin = _origin(config.init) if config.init else None
     if previous is None:
         running = training_record(config, env, 0, 0.0, command)
+        if origin is not None:
+            running["initialised_from"] = origin
         (out_dir / "train.json").write_text(json.dumps({**running, "status": "running"}, indent=2) + "\n")
     start = time.time()
     model.learn(total_timesteps=config.total_steps, callback=_callbacks(out_dir, config),
@@ -158,17 +161,21 @@ def train(config: TrainConfig, out_dir: Path, command: str = "") -> Path:
     path = out_dir / "model.zip"
     model.save(path)
     record = training_record(config, env, int(model.num_timesteps), wall, command)
-    if config.init:
-        from policy_node.policy_store import training_metadata
-        parent = training_metadata(Path(config.init))
-        record["initialised_from"] = {"model": str(config.init), "steps": parent["steps"],
-                                      "command": parent["command"], "ppo": parent.get("ppo")}
+    if origin is not None:
+        record["initialised_from"] = origin
     if previous is not None:
         record["command"] = f"{previous['command']} && {command}"
         record["wall_time_s"] = round(previous["wall_time_s"] + wall, 1)
     (out_dir / "train.json").write_text(json.dumps(record, indent=2) + "\n")
     env.close()
     return path
+
+
+def _origin(init: str) -> dict:
+    """Where a run that starts from another run's model came from (``train.json["initialised_from"]``)."""
+    from policy_node.policy_store import training_metadata
+    parent = training_metadata(Path(init))
+    return {"model": str(init), "steps": parent["steps"], "command": parent["command"], "ppo": parent.get("ppo")}
 
 
 def training_record(config: TrainConfig, env, steps: int, wall: float, command: str) -> dict:

@@ -126,8 +126,9 @@ def stamp(msg) -> float:
 
 
 def sim_rate(messages: list, t0: float, t1: float) -> float:
-    """Messages per second of simulated time whose header stamps lie in [t0, t1)."""
-    n = sum(1 for _, _, m in messages if t0 <= stamp(m) < t1)
+    """Messages per second of simulated time whose header stamps lie in [t0, t1), each stamp once
+    (a loaded lockstep graph may deliver a message twice; the stamp is the sim instant it stands for)."""
+    n = len({stamp(m) for _, _, m in messages if t0 <= stamp(m) < t1})
     return n / (t1 - t0)
 
 
