@@ -56,7 +56,9 @@ def test_a_stalled_sim_stops_the_controller_commanding(tmp_path):
             sim = launcher.running["sim_bridge"].proc
             os.killpg(sim.pid, signal.SIGSTOP)
             try:
-                time.sleep(0.5)  # commands already in flight arrive
+                # Commands already in flight arrive: the observer takes in 1 kHz in a Python thread
+                # and may lag by some hundred ms (seen: 149 late arrivals after a 0.5 s wait).
+                time.sleep(1.0)
                 stale_at = len(observer.get(topics.TORQUE_COMMAND))
                 states_from = len(observer.get(topics.CONTROLLER_STATE))
                 time.sleep(1.5)
