@@ -20,6 +20,20 @@ def _publisher(observer: Observer, topic: topics.Topic):
     return observer.node.create_publisher(_msg_type(topic.type), topic.name, topics.qos_for(topic))
 
 
+def _wait_for_quiet(observer: Observer, topic: topics.Topic, quiet_for: float, timeout: float) -> bool:
+    """True once no message on ``topic`` arrived for ``quiet_for`` s; False after ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    count, since = len(observer.get(topic)), time.monotonic()
+    while time.monotonic() < deadline:
+        time.sleep(0.05)
+        now_count = len(observer.get(topic))
+        if now_count != count:
+            count, since = now_count, time.monotonic()
+        elif time.monotonic() - since >= quiet_for:
+            return True
+    return False
+
+
 def _last(observer: Observer, topic: topics.Topic):
     messages = observer.get(topic)
     return messages[-1][2] if messages else None
@@ -56,9 +70,10 @@ def test_a_stalled_sim_stops_the_controller_commanding(tmp_path):
             sim = launcher.running["sim_bridge"].proc
             os.killpg(sim.pid, signal.SIGSTOP)
             try:
-                # Commands already in flight arrive: the observer takes in 1 kHz in a Python thread
-                # and may lag by some hundred ms (seen: 149 late arrivals after a 0.5 s wait).
-                time.sleep(1.0)
+                # Commands already in flight still arrive: the observer takes in 1 kHz in a Python
+                # thread and may lag by some hundred ms under load. Count from the moment nothing
+                # has arrived for 0.3 s (a controller that keeps commanding never gets there).
+                quiet = _wait_for_quiet(observer, topics.TORQUE_COMMAND, quiet_for=0.3, timeout=10.0)
                 stale_at = len(observer.get(topics.TORQUE_COMMAND))
                 states_from = len(observer.get(topics.CONTROLLER_STATE))
                 time.sleep(1.5)
@@ -74,6 +89,7 @@ def test_a_stalled_sim_stops_the_controller_commanding(tmp_path):
             assert set(launcher.running) == {"sim_bridge", "controller"}
     finally:
         observer.close()
+    assert quiet, "torque commands kept arriving for 10 s after the sim stopped"
     assert commands_while_stale == 0, "the controller kept commanding a robot it no longer hears"
     # Its joint-state watchdog runs on wall time, so it reports the stall though /clock stopped.
     assert reported_stale, "the controller did not report the missing joint states"
