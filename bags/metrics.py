@@ -13,6 +13,10 @@
 - **ACC**: final distance (cm) to the goal (/goal): of the TCP for reach (ground truth
   /sim/ground_truth/ee_pose, else forward kinematics of the last joint state), of the box for push
   (/sim/ground_truth/object_pose). **Success**: ACC below the task's threshold.
+- **Box lost** (push): the recorded box left the table top, was lifted or flung
+  (:func:`policy_node.envs.box_lost`, the rule that ends a training episode). Its ACC can be
+  metres or kilometres, so the summary gives the ACC median and the count of lost boxes beside
+  the mean.
 
 The replay needs the episode's task, and for push its seed (box pose, mass and friction); both
 come from the /sim/events reset event, or from the caller.
@@ -29,6 +33,7 @@ from bags.control_loop import run_actions
 from bags.reader import BagError, BagReader, Episode, MissingTopicError, TruncatedBagError, check_episode
 from controller_node.action_spaces import make_controller
 from controller_node.config import ControllerConfig
+from policy_node.envs import box_lost
 from policy_node.rewards import REACH_WEIGHTS
 from sim_bridge import topics
 from sim_bridge.bridge_core import BridgeCore
@@ -60,6 +65,7 @@ class EpisodeReport:
     acc_cm: float
     success: bool
     notes: list[str] = field(default_factory=list)
+    box_lost: bool = False
 
 
 @dataclass
@@ -77,9 +83,13 @@ class BagReport:
             if not values.size:
                 return {"mean": None, "std": None}
             return {"mean": float(values.mean()), "std": float(values.std())}
+        acc = np.array([e.acc_cm for e in self.episodes], dtype=float)
+        acc = acc[np.isfinite(acc)]
         return {"episodes": len(self.episodes),
                 "success_rate": float(np.mean([e.success for e in self.episodes])) if self.episodes else None,
-                **{k: stat(k) for k in ("ote_rad", "ote_cm", "ecv", "nte", "acc_cm")}}
+                **{k: stat(k) for k in ("ote_rad", "ote_cm", "ecv", "nte", "acc_cm")},
+                "acc_cm_median": float(np.median(acc)) if acc.size else None,
+                "boxes_lost": sum(e.box_lost for e in self.episodes)}
 
     def as_dict(self) -> dict:
         return {"bags": self.bags, "action_space": self.action_space, "replay_profile": self.replay_profile,
@@ -105,6 +115,9 @@ class BagReport:
             lines.append(f"| {e.index} | {e.task} | {e.seed} | {e.recorded_profile} | {e.policy_steps} | "
                          f"{'yes' if e.success else 'no'} | {e.acc_cm:.2f} | {100 * e.ecv:.1f} | "
                          f"{e.nte:.4f} | {e.ote_rad:.4f} | {e.ote_cm:.2f} |")
+        if s["boxes_lost"]:
+            lines += ["", f"Boxes lost (off the table, lifted or flung): {s['boxes_lost']}; "
+                          f"ACC median {s['acc_cm_median']:.2f} cm."]
         if self.recovered:
             lines += ["", "Recovered (recorder killed): " + "; ".join(self.recovered)]
         return "\n".join(lines) + "\n"
@@ -145,6 +158,24 @@ def final_distance(ep: Episode, task: str, kinematics: PandaKinematics) -> float
     if ep.ee is not None and len(ep.ee):
         return float(np.linalg.norm(ep.ee.xyz[-1] - ep.goal))
     return float(np.linalg.norm(kinematics.forward(ep.joint_states.q[-1])[0] - ep.goal))
+
+
+def lost_box(ep: Episode) -> str | None:
+    """Why the recorded box counts as lost (see the module notes), or None."""
+    if ep.box is None or len(ep.box) == 0:
+        return None
+    xyz, t = ep.box.xyz, ep.box.t
+    dt = np.diff(t)
+    step = np.linalg.norm(np.diff(xyz, axis=0), axis=1)
+    speed = np.zeros(len(xyz))
+    moving = dt > 0
+    speed[1:][moving] = step[moving] / dt[moving]
+    for i in range(len(xyz)):
+        if box_lost(xyz[i], float(speed[i])):
+            where = ", ".join(f"{v:.2f}" for v in xyz[i])
+            return (f"box lost at t = {t[i] - t[0]:.2f} s: at ({where}) m, {speed[i]:.2f} m/s "
+                    f"(off the table, lifted or flung)")
+    return None
 
 
 def replay_open_loop(ep: Episode, action_space: str, task: str, seed: int, profile: str,
@@ -205,12 +236,16 @@ def evaluate_episode(ep: Episode, action_space: str, replay_profile: str = "nomi
         q_sim = replay_open_loop(ep, action_space, task, seed, replay_profile, policy_dt, safety, config)
     ote, per_joint, ote_cm, samples = offline_trajectory_error(ep, q_sim, kinematics)
     notes = list(ep.notes)
+    lost = lost_box(ep) if task == "push" else None
+    if lost:
+        notes.append(lost)
     speed = float(np.abs(ep.joint_states.qd[0]).max())
     if speed > 0.05:
         notes.append(f"recorded start is moving ({speed:.2f} rad/s); the replay starts at rest")
     return EpisodeReport(ep.index, task, seed, ep.profile, replay_profile, action_space, safety, steps,
                          float(ep.joint_states.t[-1] - ep.joint_states.t[0]), ote, per_joint.tolist(),
-                         ote_cm, samples, ecv, nte, acc * 100.0, bool(acc < threshold), notes)
+                         ote_cm, samples, ecv, nte, acc * 100.0, bool(acc < threshold), notes,
+                         box_lost=lost is not None)
 
 
 def evaluate_bags(paths: list[Path | str], action_space: str, replay_profile: str = "nominal",

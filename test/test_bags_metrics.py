@@ -191,3 +191,25 @@ def test_the_command_writes_json_and_markdown(install_dir, recorded, tmp_path):
     bad = subprocess.run([str(executable("bag_metrics")), bag, "--action-space", "CP"],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "not the claimed CP" in bad.stderr
+
+
+def _box_track(xyz: list[list[float]], dt: float = 1 / 30):
+    from types import SimpleNamespace
+
+    from bags.reader import Positions
+    t = np.arange(len(xyz)) * dt
+    return SimpleNamespace(box=Positions(t, t.copy(), np.array(xyz, dtype=float)))
+
+
+def test_a_box_pushed_across_the_table_is_not_lost():
+    from bags.metrics import lost_box
+    path = [[0.45 + 0.004 * i, 0.0, 0.02] for i in range(60)]  # 12 cm/s
+    assert lost_box(_box_track(path)) is None
+
+
+@pytest.mark.parametrize("last, reason", [([1.3, 0.0, 0.02], "off the table"), ([0.5, 0.0, 0.4], "lifted"),
+                                          ([0.6, 0.0, 0.02], "flung: 4.5 m/s")])
+def test_a_box_off_the_table_lifted_or_flung_is_lost(last, reason):
+    from bags.metrics import lost_box
+    why = lost_box(_box_track([[0.45, 0.0, 0.02], [0.45, 0.0, 0.02], last]))
+    assert why is not None and why.startswith("box lost at t = 0.07 s"), reason
