@@ -40,6 +40,8 @@ def train_main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=None, help="run directory (default runs/policy/<task>/<space>/seed<k>)")
     p.add_argument("--threads", type=int, default=1, help="torch threads (1 on the shared machine)")
     p.add_argument("--box-orientation", action="store_true", help="push: observe the box yaw (ground truth only)")
+    p.add_argument("--safety", action="store_true",
+                   help="train through the deployment safety layer (rate limiter, 5 Hz low-pass, torque limits)")
     p.add_argument("--resume", action="store_true", help="continue the run's model.zip for --steps more steps")
     p.add_argument("--init", type=Path, default=None,
                    help="start from this trained model (a run's model.zip or checkpoints/ppo_<N>_steps.zip)")
@@ -61,7 +63,8 @@ def train_main(argv: list[str] | None = None) -> int:
     config = TrainConfig(task=args.task, action_space=args.space, seed=args.seed, total_steps=args.steps,
                          control_hz=args.control_hz, profile=args.profile, threads=args.threads,
                          box_orientation=args.box_orientation, resume=args.resume, ppo=ppo,
-                         init=str(args.init) if args.init else "")
+                         init=str(args.init) if args.init else "",
+                         env_kwargs={"safety": True} if args.safety else {})
     out = args.out or run_dir(args.task, args.space, args.seed)
     command = "policy_train " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
     path = train(config, out, command=command)
@@ -76,7 +79,8 @@ def eval_main(argv: list[str] | None = None) -> int:
                    "checkpoints/ppo_<N>_steps.zip, or a shipped policy's model.zip")
     p.add_argument("--profile", default=None, help="simulator profile (default: the one it was trained in)")
     p.add_argument("--control-hz", type=int, default=None, help="controller rate (default: the training rate)")
-    p.add_argument("--safety", action="store_true", help="with the deployment safety layer")
+    p.add_argument("--safety", action=argparse.BooleanOptionalAction, default=None,
+                   help="with (or without) the deployment safety layer (default: as trained)")
     p.add_argument("--push-episodes", type=int, default=30)
     p.add_argument("--out", type=Path, default=None, help="output prefix (default: <model dir>/eval)")
     p.add_argument("--ship", action="store_true", help="copy into policy_node/policies and update the manifest")
@@ -91,7 +95,8 @@ def eval_main(argv: list[str] | None = None) -> int:
     model = PPO.load(args.model, device="cpu")
     summary = evaluate(model, meta["task"], meta["action_space"], profile=args.profile or meta["profile"],
                        control_hz=args.control_hz or meta["control_hz"], push_episodes=args.push_episodes,
-                       safety=args.safety, box_orientation=meta["observation_spec"]["name"] == "push_pose",
+                       safety=bool(meta.get("safety_layer", False)) if args.safety is None else args.safety,
+                       box_orientation=meta["observation_spec"]["name"] == "push_pose",
                        controller_config=controller_config(meta))
     out = args.out or args.model.with_name("eval")
     write_reports([summary], out, f"{meta['task']} {meta['action_space']}")

@@ -74,6 +74,7 @@ def ship(model_path: Path, evaluation: dict, root: Path = POLICY_ROOT) -> Path:
                                         "observation_spec", "command")}
     info["profile"] = {"nominal_rotor": "nominal"}.get(info["profile"], info["profile"])  # envs.LEGACY_PROFILES
     info["controller_config"] = controller_config(train)
+    info["safety_layer"] = bool(train.get("safety_layer", False))
     if "initialised_from" in train:  # a run started from another run's checkpoint: both commands
         info["initialised_from"] = train["initialised_from"]
     info["evaluation"] = figures

@@ -190,6 +190,7 @@ def training_record(config: TrainConfig, env, steps: int, wall: float, command: 
         # What the controller must run for this policy (the graph and the evaluation apply it).
         "controller_config": {"velocity_scale": float(controller.config.velocity_scale)},
         "robot_rate_limit": bool(env.get_attr("robot_rate_limit")[0]),
+        "safety_layer": bool(config.env_kwargs.get("safety", False)),
         "reward_weights": env.get_attr("weights")[0].as_dict(),
         "n_envs": config.n_envs, "wall_time_s": round(wall, 1),
         "steps_per_s": round(steps / wall, 1) if wall > 0 else None, "command": command,

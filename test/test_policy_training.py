@@ -83,3 +83,19 @@ def test_a_run_can_start_from_another_runs_checkpoint_with_its_own_hyperparamete
     assert record["ppo"]["learning_rate"] == 1e-4 and record["ppo"]["target_kl"] == 0.02
     model = PPO.load(path, device="cpu")
     assert model.learning_rate == 1e-4 and model.target_kl == 0.02 and model.num_timesteps == 256
+
+
+def test_a_run_trained_through_the_safety_layer_is_recorded_shipped_and_evaluated_so(tmp_path):
+    from policy_node.cli import eval_main
+    from policy_node.policy_store import ship
+
+    run = tmp_path / "run"
+    train(TrainConfig(task="reach", action_space="JV", seed=0, total_steps=256, n_envs=1, control_hz=1000,
+                      env_kwargs={"safety": True}), run, command="t")
+    record = json.loads((run / "train.json").read_text())
+    assert record["safety_layer"] and record["robot_rate_limit"]
+    shipped = ship(run, {}, root=tmp_path / "policies")
+    assert json.loads(shipped.with_name("policy.json").read_text())["safety_layer"]
+    out = tmp_path / "eval"
+    assert eval_main([str(run / "model.zip"), "--out", str(out)]) in (0, None)
+    assert json.loads(out.with_suffix(".json").read_text())[0]["safety"] is True
