@@ -55,6 +55,22 @@ def training_metadata(model_path: Path) -> dict:
     return json.loads((model_path.parent / "train.json").read_text())
 
 
+def lineage(train: dict, max_depth: int = 16) -> dict | None:
+    """``train["initialised_from"]`` with, nested under the same key, what that model was itself
+    started from, as far back as the runs' records are still on disk."""
+    source = train.get("initialised_from")
+    if not source or max_depth <= 0:
+        return source
+    source = dict(source)
+    try:
+        earlier = training_metadata(Path(source["model"]))
+    except (OSError, ValueError, KeyError):
+        return source
+    if "initialised_from" not in source and earlier.get("initialised_from"):
+        source["initialised_from"] = lineage(earlier, max_depth - 1)
+    return source
+
+
 def ship(model_path: Path, evaluation: dict, root: Path = POLICY_ROOT) -> Path:
     """Copy a trained model (a run's model.zip or one of its checkpoints) into the policy tree with
     its policy.json; update the manifest."""
@@ -75,8 +91,8 @@ def ship(model_path: Path, evaluation: dict, root: Path = POLICY_ROOT) -> Path:
     info["profile"] = {"nominal_rotor": "nominal"}.get(info["profile"], info["profile"])  # envs.LEGACY_PROFILES
     info["controller_config"] = controller_config(train)
     info["safety_layer"] = bool(train.get("safety_layer", False))
-    if "initialised_from" in train:  # a run started from another run's checkpoint: both commands
-        info["initialised_from"] = train["initialised_from"]
+    if "initialised_from" in train:  # a run started from another run's checkpoint: every command
+        info["initialised_from"] = lineage(train)
     info["evaluation"] = figures
     (dest / "policy.json").write_text(json.dumps(info, indent=2) + "\n")
     manifest_path = Path(root) / "manifest.json"

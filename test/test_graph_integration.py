@@ -11,12 +11,12 @@ from test_graph_support import Observer, policy_path, running_graph, seq_rate, s
 # (PandaEnv reach, nominal, episode_seed 2); the episode is 200 policy steps = 3.33 s.
 REACH_SEED = 2
 EPISODE = 200 / 60.0
-# The push graph test checks the tracker in the loop over 2 s of an episode, not the push: the
-# shipped push JV policy (57 % ROS-free) pushed seed 2's box to its goal through the graph in 1 of
-# 4 runs (README ## graph), too rarely for a test. It runs the controller without the safety layer,
-# as the policy was trained: with it the policy throws the arm about (ROS-free, seed 0: the TCP
-# 0.85 m up 1.3 s in) and THOR loses the box behind it.
+# The push graph test runs one whole episode (400 policy steps = 6.67 s) with the tracker in the
+# loop: seed 2's box ends 1.5 cm from its goal ROS-free with THOR's estimate as the policy's box
+# position (1 kHz control). It runs the controller without the safety layer, as the policy was
+# trained: with it the policy loses its aim (README ## graph, main job).
 PUSH_SEED = 2
+PUSH_EPISODE = 400 / 60.0
 
 
 def _types(observer: Observer) -> dict[str, str]:
@@ -81,24 +81,25 @@ def test_reach_graph_episode_reaches_the_goal(reach_run):
     assert distance < 0.05, f"TCP {distance * 100:.1f} cm from the goal after one episode"
 
 
-def test_push_graph_runs_the_tracker_in_the_loop(tmp_path):
+def test_push_graph_pushes_the_box_to_its_goal_with_the_tracker_in_the_loop(tmp_path):
     overrides = {"policy": {"policy_path": str(policy_path("push")), "object_source": "tracker"},
                  "controller": {"safety_layer": False}}
     watched = [topics.CAMERA_IMAGE, topics.TRACKED_OBJECT, topics.OBJECT_POSITION, topics.POLICY_ACTION,
-               topics.GT_OBJECT_POSE]
+               topics.GT_OBJECT_POSE, topics.GOAL]
     observer = Observer(watched)
     try:
         with running_graph(tmp_path, "push", overrides, seed=PUSH_SEED) as launcher:
             assert observer.wait_for(topics.POLICY_ACTION, 1, timeout=120), "no action within 120 s"
             first_action = stamp(observer.get(topics.POLICY_ACTION)[0][2])
-            assert observer.wait_sim(first_action + 2.0, timeout=120), f"sim time at {observer.now():.3f} s"
+            end = first_action + PUSH_EPISODE
+            assert observer.wait_sim(end + 0.05, timeout=180), f"sim time at {observer.now():.3f} s"
             assert set(launcher.running) == {"sim_bridge", "controller", "policy", "thor_tracker"}
             found = _types(observer)
     finally:
         observer.close()
     for topic in (topics.TRACKED_OBJECT, topics.OBJECT_POSITION, topics.GT_OBJECT_POSE):
         assert found.get(topic.name) == topic.type
-    t0, t1 = first_action + 0.3, first_action + 2.0
+    t0, t1 = first_action + 0.3, end
     assert sim_rate(observer.get(topics.CAMERA_IMAGE), t0, t1) == pytest.approx(30.0, rel=0.15)
     assert sim_rate(observer.get(topics.OBJECT_POSITION), t0, t1) == pytest.approx(30.0, rel=0.2)
     action_rate = seq_rate(observer.get(topics.POLICY_ACTION), t0, t1)
@@ -111,6 +112,13 @@ def test_push_graph_runs_the_tracker_in_the_loop(tmp_path):
         errors.append(np.hypot(m.point.x - p.x, m.point.y - p.y))
     assert np.median(errors) < 0.02, f"tracker median error {np.median(errors) * 100:.1f} cm"
     assert action_rate == pytest.approx(60.0, rel=0.05), "the lockstep policy barrier keeps the policy at 60 Hz"
+    # Success as in training: the box centre within 5 cm of its goal on the table plane.
+    goal = observer.get(topics.GOAL)[-1][2].point
+    final = min(truth, key=lambda e: abs(e[0] - end))[1]
+    start = truth[0][1]
+    distance = np.hypot(final.x - goal.x, final.y - goal.y)
+    assert distance < 0.05, (f"box {distance * 100:.1f} cm from its goal after one episode "
+                             f"(it started {np.hypot(start.x - goal.x, start.y - goal.y) * 100:.1f} cm away)")
 
 
 OBSTACLE_SEED = 0

@@ -83,6 +83,14 @@ def test_a_run_can_start_from_another_runs_checkpoint_with_its_own_hyperparamete
     assert record["ppo"]["learning_rate"] == 1e-4 and record["ppo"]["target_kl"] == 0.02
     model = PPO.load(path, device="cpu")
     assert model.learning_rate == 1e-4 and model.target_kl == 0.02 and model.num_timesteps == 256
+    # A third run from the second: the shipped policy names both ancestors, oldest innermost.
+    from policy_node.policy_store import ship
+    third = TrainConfig(**{**second.__dict__, "init": str(path)})
+    train(third, tmp_path / "third", command="third")
+    shipped = json.loads(ship(tmp_path / "third", {}, root=tmp_path / "policies").with_name("policy.json").read_text())
+    assert shipped["initialised_from"]["command"] == "second"
+    assert shipped["initialised_from"]["initialised_from"]["model"] == str(start)
+    assert shipped["initialised_from"]["initialised_from"]["command"].startswith("first")
 
 
 def test_a_run_trained_through_the_safety_layer_is_recorded_shipped_and_evaluated_so(tmp_path):
