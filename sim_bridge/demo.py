@@ -70,7 +70,8 @@ def evaluate(bag: Path, seed: int, out: Path) -> dict:
     _plot(episode, q_replay, png)
     return {"bag": str(bag), "seed": seed, "success": report.success, "acc_cm": report.acc_cm,
             "ecv_pct": 100 * report.ecv, "nte": report.nte, "ote_rad": report.ote_rad, "ote_cm": report.ote_cm,
-            "policy_steps": report.policy_steps, "timing": timing, "notes": report.notes, "plot": str(png)}
+            "policy_steps": report.policy_steps, "timing": timing, "notes": report.notes, "plot": str(png),
+            "box_lost": report.box_lost}
 
 
 def _plot(episode, q_replay, png: Path) -> None:
@@ -109,9 +110,11 @@ def _plot(episode, q_replay, png: Path) -> None:
 def summary_text(r: dict) -> str:
     t = r["timing"]
     rtf = "n/a" if t["real_time_factor"] is None else f"{t['real_time_factor']:.2f}"
+    # A flung box's final distance (metres to kilometres) says nothing about the push.
+    acc = "ACC -- (box lost, see the note)" if r.get("box_lost") else f"ACC {r['acc_cm']:.2f} cm"
     return "\n".join([
         f"push on gap, seed {r['seed']}, safety layer on, {r['policy_steps']} policy steps",
-        f"  SR {100 * r['success']:.0f} %   ACC {r['acc_cm']:.2f} cm   ECV {r['ecv_pct']:.1f} %   "
+        f"  SR {100 * r['success']:.0f} %   {acc}   ECV {r['ecv_pct']:.1f} %   "
         f"NTE {r['nte']:.4f}   OTE {r['ote_rad']:.4f} rad / {r['ote_cm']:.2f} cm",
         f"  loop: real-time factor {rtf} (lockstep), controller period p50 {t['controller_period_ms_p50']:.2f} ms "
         f"p99 {t['controller_period_ms_p99']:.2f} ms (wall), compute p50 {t['controller_compute_ms_p50']:.2f} ms "
