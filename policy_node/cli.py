@@ -42,6 +42,8 @@ def train_main(argv: list[str] | None = None) -> int:
     p.add_argument("--box-orientation", action="store_true", help="push: observe the box yaw (ground truth only)")
     p.add_argument("--safety", action="store_true",
                    help="train through the deployment safety layer (rate limiter, 5 Hz low-pass, torque limits)")
+    p.add_argument("--reward", nargs="+", default=[], metavar="NAME=VALUE",
+                   help="override reward weights (policy_node.rewards.RewardWeights), e.g. smooth=1.0")
     p.add_argument("--resume", action="store_true", help="continue the run's model.zip for --steps more steps")
     p.add_argument("--init", type=Path, default=None,
                    help="start from this trained model (a run's model.zip or checkpoints/ppo_<N>_steps.zip)")
@@ -57,6 +59,20 @@ def train_main(argv: list[str] | None = None) -> int:
             p.error(f"--ppo {item!r}: expected NAME=VALUE with NAME one of {', '.join(PPO_HYPERPARAMETERS)}")
         default = PPO_HYPERPARAMETERS[name]
         ppo[name] = float(value) if default is None else type(default)(float(value))
+    env_kwargs: dict = {"safety": True} if args.safety else {}
+    if args.reward:
+        import dataclasses
+
+        from policy_node import rewards
+        base = rewards.REACH_WEIGHTS if args.task == "reach" else rewards.PUSH_WEIGHTS
+        names = {f.name for f in dataclasses.fields(base)}
+        changes = {}
+        for item in args.reward:
+            name, _, value = item.partition("=")
+            if name not in names or not value:
+                p.error(f"--reward {item!r}: expected NAME=VALUE with NAME one of {', '.join(sorted(names))}")
+            changes[name] = float(value)
+        env_kwargs["reward_weights"] = dataclasses.replace(base, **changes)
     if args.init is not None and args.resume:
         p.error("--init starts a new run from another model; --resume continues this run: not both")
 
@@ -64,7 +80,7 @@ def train_main(argv: list[str] | None = None) -> int:
                          control_hz=args.control_hz, profile=args.profile, threads=args.threads,
                          box_orientation=args.box_orientation, resume=args.resume, ppo=ppo,
                          init=str(args.init) if args.init else "",
-                         env_kwargs={"safety": True} if args.safety else {})
+                         env_kwargs=env_kwargs)
     out = args.out or run_dir(args.task, args.space, args.seed)
     command = "policy_train " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
     path = train(config, out, command=command)

@@ -107,3 +107,15 @@ def test_a_run_trained_through_the_safety_layer_is_recorded_shipped_and_evaluate
     out = tmp_path / "eval"
     assert eval_main([str(run / "model.zip"), "--out", str(out)]) in (0, None)
     assert json.loads(out.with_suffix(".json").read_text())[0]["safety"] is True
+
+
+def test_reward_weights_can_be_overridden_from_the_command_line(tmp_path):
+    import pytest
+
+    from policy_node.cli import train_main
+    assert train_main(["--task", "push", "--steps", "256", "--reward", "smooth=1.0", "--out", str(tmp_path)]) == 0
+    weights = json.loads((tmp_path / "train.json").read_text())["reward_weights"]
+    assert weights["smooth"] == 1.0 and weights["push"] == 5.0  # the other push weights stay
+    with pytest.raises(SystemExit) as refused:
+        train_main(["--reward", "smoothness=1", "--out", str(tmp_path / "refused")])
+    assert refused.value.code == 2 and not (tmp_path / "refused").exists()
