@@ -54,11 +54,20 @@ Every space but JT ends in the joint impedance law tau = K (q_d - q) + D (qd_d -
 * CP: every tick xd_d = cartesian_gain (x_d - x), clipped to max_linear_speed, then as CV.
 
 q_d is clipped to [Q_MIN, Q_MAX]. Torques are always saturated at TAU_MAX (the motors can do no
-more). With ``safety=True`` (deployment) every tick also passes q_d through a first-order low-pass
-(5 Hz) and a rate limiter (velocity, acceleration, jerk; its velocity becomes qd_d): Ruckig as an
-online filter by default, or libfranka's ``limitRate`` (``rate_limiter="libfranka"``, ticks of at
-most 2 ms); then the torque through the 1000 N m/s rate limit. JT gets only the torque limits, as
-in the thesis.
+more). With ``safety=True`` (deployment) every tick also passes the targets through a first-order
+low-pass (5 Hz) and a rate limiter (velocity, acceleration, jerk): Ruckig as an online filter by
+default, or libfranka's ``limitRate`` (``rate_limiter="libfranka"``, ticks of at most 2 ms); then
+the torque through the 1000 N m/s rate limit. JT gets only the torque limits, as in the thesis.
+Like libfranka, the layer filters what the space commands:
+
+* position spaces (JP family, RMP): q_d is low-passed and the limiter tracks it (its position
+  and velocity become q_d and qd_d);
+* velocity spaces (JV, CV, CP families: q_d integrates qd_d): qd_d is low-passed, the limiter
+  follows it (slowed to approach the joint limits without crossing them) and integrates it, and
+  q_d restarts from the limiter's position every tick. Filtering the integrated q_d instead winds
+  it up: whatever the limits hold back piles up ahead of the arm and is paid out after the policy
+  has reversed (the shipped push JV policy: 0 % success with that layer, 63 % with this one).
+* holding (no fresh action): the limiter alone brakes onto the held position.
 
 Metrics (:mod:`controller_node.metrics`): ECV from the joint velocity targets at each
 :meth:`set_action` (for JT: from the measured joint velocity, the only motion it implies); NTE
@@ -74,10 +83,12 @@ import numpy as np
 from controller_node.cartesian import CartesianIK
 from controller_node.config import ControllerConfig
 from controller_node.metrics import EpisodeMetrics, MetricsRecorder, StepMetrics, normalized_tracking_error
-from controller_node.safety import LowPassFilter, TorqueLimiter, make_rate_limiter
+from controller_node.safety import LowPassFilter, TorqueLimiter, approach_velocity, make_rate_limiter
 from sim_bridge import panda_limits
 
 BASE_SPACES = ("JT", "JP", "JV", "CP", "CV")
+VELOCITY_BASES = ("JV", "CP", "CV")  # q_d integrates qd_d
+JOINT_LIMIT_GAIN = 10.0  # 1/s: how the safety layer lets a velocity space approach a joint limit
 ACTION_SPACES: tuple[str, ...] = BASE_SPACES + tuple(
     f"{mode}_{base}" for base in ("JP", "JV", "CP", "CV") for mode in ("OI", "MI"))
 # Chapter 7's RMP motion space (controller_node.rmp_space) is kept apart from chapter 6's 13,
@@ -205,8 +216,13 @@ class ActionSpaceController:
         self._q_cmd, self._qd_cmd = self._q_d.copy(), np.zeros(N)
         self._tau = np.zeros(N)
 
+    @property
+    def integrates_velocity(self) -> bool:
+        """True for the spaces whose q_d integrates qd_d (JV, CV, CP families)."""
+        return self.spec.base in VELOCITY_BASES
+
     def _resync_filters(self, q: np.ndarray, qd: np.ndarray) -> None:
-        self.lowpass.reset(q)
+        self.lowpass.reset(np.clip(qd, -panda_limits.QD_MAX, panda_limits.QD_MAX) if self.integrates_velocity else q)
         self.rate_limiter.reset(q, qd)
         self.torque_limiter.reset()
 
@@ -294,14 +310,31 @@ class ActionSpaceController:
             if dt > self.rate_limiter.max_dt + 1e-12:
                 raise ValueError(f"the {cfg.rate_limiter} rate limiter needs control ticks of at most "
                                  f"{self.rate_limiter.max_dt * 1e3:.1f} ms, got {dt * 1e3:.2f} ms")
-            previous = self.lowpass.value
-            smoothed = self.lowpass(self._q_d, dt)
-            self._q_cmd, self._qd_cmd = self.rate_limiter(smoothed, dt, (smoothed - previous) / dt)
+            self._q_cmd, self._qd_cmd = self._safety_layer(dt)
         else:
             self._q_cmd, self._qd_cmd = self._q_d.copy(), self._qd_d.copy()
         tau = cfg.stiffness * (self._q_cmd - q) + cfg.damping * (self._qd_cmd - qd)
         self._tau = self.torque_limiter(tau, dt)
         return self._tau.copy()
+
+    def _safety_layer(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Low-pass and rate limiter on this tick's targets (see the module docstring)."""
+        limiter = self.rate_limiter
+        if self.holding:
+            q_cmd, qd_cmd = limiter(self._q_d, dt)  # the low-pass would only delay the stop
+            self.lowpass.reset(qd_cmd if self.integrates_velocity else q_cmd)
+            return q_cmd, qd_cmd
+        if self.integrates_velocity:
+            qd = self.lowpass(self._qd_d, dt)
+            a = limiter.max_acceleration
+            qd = np.clip(qd, approach_velocity(panda_limits.Q_MIN - limiter.position, JOINT_LIMIT_GAIN, a),
+                         approach_velocity(panda_limits.Q_MAX - limiter.position, JOINT_LIMIT_GAIN, a))
+            q_cmd, qd_cmd = limiter(None, dt, qd)
+            self._q_d = q_cmd.copy()  # the integrator goes on from what was commanded: no windup
+            return q_cmd, qd_cmd
+        previous = self.lowpass.value
+        smoothed = self.lowpass(self._q_d, dt)
+        return limiter(smoothed, dt, (smoothed - previous) / dt)
 
     # --- introspection -----------------------------------------------------------
     @property

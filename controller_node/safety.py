@@ -10,19 +10,37 @@ this limiter keeps its own (position, velocity, acceleration) state.
 libfranka's ``limitRate`` only repairs commands that are nearly feasible
 already (it has no position-level braking: a far target makes it overshoot
 and cycle around it). The action spaces' targets are not (a JP action jumps),
-so the default rate limiter is :class:`RuckigRateLimiter`, Ruckig used as an
-online filter: every tick it replans a time-optimal jerk-limited motion from
-its own state to the target and takes one step of it, which never leaves the
-limits and settles on a reachable target.
+so the default rate limiter is :class:`RuckigRateLimiter`, Ruckig's velocity
+interface used as an online filter: every tick it plans a time-optimal
+jerk-limited change from its own state to a commanded velocity and takes one
+step of it, so it never leaves the limits. A position command becomes that
+velocity as its feed-forward velocity plus :func:`approach_velocity` of the
+remaining error: a feasible moving target is tracked without lag, an
+infeasible one is followed as fast as the limits allow and settled on without
+overshoot. (Planning to reach the target *state* (position and velocity) every
+tick, as this filter did first, is no tracker: for a target just ahead that
+moves away, the time-optimal way to arrive at its velocity is to back up
+first, so a ramp from rest drove the joint backwards.)
 """
 from __future__ import annotations
 
 import numpy as np
-from ruckig import InputParameter, OutputParameter, Result, Ruckig, Synchronization
+from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig, Synchronization
 
 from sim_bridge import panda_limits
 
 RATE_LIMITERS = ("ruckig", "libfranka")
+DEFAULT_POSITION_GAIN = 10.0  # 1/s: the rate limiter's approach of a position error (0.1 s time constant)
+
+
+def approach_velocity(error: np.ndarray, gain: float, max_acceleration: np.ndarray) -> np.ndarray:
+    """Velocity that closes a position ``error``: ``gain * error`` near, ``sqrt(A |error|)`` far.
+
+    The square-root branch is the speed from which the error can still be braked
+    at half the acceleration limit, so the approach does not overshoot.
+    """
+    e = np.asarray(error, dtype=float)
+    return np.sign(e) * np.minimum(gain * np.abs(e), np.sqrt(np.asarray(max_acceleration) * np.abs(e)))
 
 
 def lowpass_gain(dt: float, cutoff_hz: float) -> float:
@@ -93,13 +111,22 @@ class JointRateLimiter:
         self.velocity = np.clip(v, -self.max_velocity, self.max_velocity)
         self.acceleration = np.zeros_like(self.position)
 
-    def __call__(self, commanded_position: np.ndarray, dt: float,
+    def __call__(self, commanded_position: np.ndarray | None, dt: float,
                  commanded_velocity: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Limited position and velocity for the next sample (``commanded_velocity`` unused)."""
+        """Limited position and velocity for the next sample.
+
+        A position command is differentiated (``commanded_velocity`` unused), as
+        libfranka does for joint positions; with ``commanded_position=None`` the
+        velocity is the command, as libfranka does for joint velocities.
+        """
         if not 0.0 < dt <= self.max_dt + 1e-12:
             raise ValueError(f"rate limiter sample time {dt} s outside (0, {self.max_dt}] s")
         v_max, a_max, j_max = self.max_velocity, self.max_acceleration, self.max_jerk
-        commanded_velocity = (np.asarray(commanded_position, dtype=float) - self.position) / dt
+        if commanded_position is not None:
+            commanded_velocity = (np.asarray(commanded_position, dtype=float) - self.position) / dt
+        elif commanded_velocity is None:
+            raise ValueError("the rate limiter needs a commanded position or velocity")
+        commanded_velocity = np.asarray(commanded_velocity, dtype=float)
         jerk = ((commanded_velocity - self.velocity) / dt - self.acceleration) / dt
         acceleration = self.acceleration + np.clip(jerk, -j_max, j_max) * dt
         safe_max = np.minimum(j_max / a_max * (v_max - self.velocity), a_max)
@@ -112,22 +139,26 @@ class JointRateLimiter:
 
 
 class RuckigRateLimiter:
-    """Ruckig as an online filter on joint position targets, within V, A and J at any sample time.
+    """Ruckig as an online filter on joint position or velocity commands, within V, A and J at any sample time.
 
-    Each call plans, per joint, the time-optimal jerk-limited motion from the
-    filter's (position, velocity, acceleration) to the commanded position and
-    velocity (clipped to the velocity limit) and advances it by ``dt``.
+    Each call plans, per joint, the time-optimal jerk-limited change from the
+    filter's (velocity, acceleration) to the command velocity (see the module
+    docstring; clipped to the velocity limit) and advances it by ``dt``.
     """
 
     def __init__(self, initial_position: np.ndarray,
                  max_velocity: np.ndarray = panda_limits.QD_MAX,
                  max_acceleration: np.ndarray = panda_limits.QDD_MAX,
-                 max_jerk: np.ndarray = panda_limits.QDDD_MAX) -> None:
+                 max_jerk: np.ndarray = panda_limits.QDDD_MAX,
+                 position_gain: float = DEFAULT_POSITION_GAIN) -> None:
         self.max_velocity = np.array(max_velocity, dtype=float)
         self.max_acceleration = np.array(max_acceleration, dtype=float)
         self.max_jerk = np.array(max_jerk, dtype=float)
         if np.any(self.max_velocity <= 0) or np.any(self.max_acceleration <= 0) or np.any(self.max_jerk <= 0):
             raise ValueError("rate limits must be positive")
+        if not (np.isfinite(position_gain) and position_gain > 0):
+            raise ValueError(f"position_gain must be positive, got {position_gain}")
+        self.position_gain = float(position_gain)
         self.max_dt = float("inf")
         n = self.max_velocity.size
         self._input, self._output = InputParameter(n), OutputParameter(n)
@@ -135,6 +166,8 @@ class RuckigRateLimiter:
         self._input.max_acceleration = self.max_acceleration.tolist()
         self._input.max_jerk = self.max_jerk.tolist()
         self._input.synchronization = Synchronization.No  # per joint, like limitRate
+        self._input.control_interface = ControlInterface.Velocity
+        self._input.target_acceleration = [0.0] * n
         self._otg: Ruckig | None = None
         self._otg_dt = 0.0
         self._fallback = JointRateLimiter(initial_position, max_velocity, max_acceleration, max_jerk)
@@ -147,21 +180,30 @@ class RuckigRateLimiter:
         self.velocity = np.clip(v, -self.max_velocity, self.max_velocity)
         self.acceleration = np.zeros_like(self.position)
 
-    def __call__(self, commanded_position: np.ndarray, dt: float,
+    def __call__(self, commanded_position: np.ndarray | None, dt: float,
                  commanded_velocity: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Limited position and velocity for the next sample."""
+        """Limited position and velocity for the next sample.
+
+        A position command is tracked with ``commanded_velocity`` (default 0) as
+        its feed-forward velocity; with ``commanded_position=None`` the filter
+        follows ``commanded_velocity`` alone.
+        """
         if not dt > 0.0:
             raise ValueError(f"rate limiter sample time must be positive, got {dt}")
+        if commanded_position is None and commanded_velocity is None:
+            raise ValueError("the rate limiter needs a commanded position or velocity")
         if self._otg is None or dt != self._otg_dt:
             self._otg, self._otg_dt = Ruckig(self.max_velocity.size, dt), dt
         inp, out = self._input, self._output
-        target_velocity = (np.zeros_like(self.position) if commanded_velocity is None else
-                           np.clip(commanded_velocity, -self.max_velocity, self.max_velocity))
+        velocity = (np.zeros_like(self.position) if commanded_velocity is None
+                    else np.asarray(commanded_velocity, dtype=float))
+        if commanded_position is not None:
+            velocity = velocity + approach_velocity(np.asarray(commanded_position, dtype=float) - self.position,
+                                                    self.position_gain, self.max_acceleration)
         inp.current_position = self.position.tolist()
         inp.current_velocity = self.velocity.tolist()
         inp.current_acceleration = self.acceleration.tolist()
-        inp.target_position = np.asarray(commanded_position, dtype=float).tolist()
-        inp.target_velocity = target_velocity.tolist()
+        inp.target_velocity = np.clip(velocity, -self.max_velocity, self.max_velocity).tolist()
         result = self._otg.update(inp, out)
         if result in (Result.Working, Result.Finished):
             self.position = np.array(out.new_position)
@@ -171,7 +213,7 @@ class RuckigRateLimiter:
             self.failures += 1
             fb = self._fallback
             fb.position, fb.velocity, fb.acceleration = self.position, self.velocity, self.acceleration
-            self.position, self.velocity = fb(commanded_position, min(dt, fb.max_dt))
+            self.position, self.velocity = fb(None, min(dt, fb.max_dt), np.clip(velocity, -self.max_velocity, self.max_velocity))
             self.acceleration = fb.acceleration.copy()
         return self.position.copy(), self.velocity.copy()
 

@@ -1,4 +1,5 @@
-"""The deployment safety layer: rate limiter (property test), low-pass -3 dB point, torque limits."""
+"""The deployment safety layer: rate limiter (property test, tracking), low-pass -3 dB point, torque limits,
+and how the controller feeds it (position and velocity spaces, holds)."""
 from __future__ import annotations
 
 import numpy as np
@@ -76,6 +77,108 @@ def test_ruckig_filter_settles_on_a_reachable_target(dt):
     assert limiter.failures == 0
     np.testing.assert_allclose(p, target, atol=1e-6)
     np.testing.assert_allclose(v, 0.0, atol=1e-6)
+
+
+def test_ruckig_filter_tracks_a_target_that_moves_away_from_rest_without_backing_up():
+    """Replanning to reach the target *state* every tick drove a joint backwards here (the old filter)."""
+    limiter, lowpass = RuckigRateLimiter(np.zeros(7)), LowPassFilter(5.0, np.zeros(7))
+    speed = 0.5 * panda_limits.QD_MAX
+    velocities, errors = [], []
+    for k in range(1, 1501):
+        previous = lowpass.value
+        smoothed = lowpass(speed * k * DT, DT)
+        p, v = limiter(smoothed, DT, (smoothed - previous) / DT)
+        velocities.append(v)
+        errors.append(np.abs(smoothed - p))
+    assert np.min(velocities) > -1e-9
+    assert np.max(errors[-500:]) < 1.01 * np.max(speed) * DT  # a feasible ramp: one sample behind
+
+
+@pytest.mark.parametrize("limiter_class", [RuckigRateLimiter, JointRateLimiter])
+def test_rate_limiter_follows_a_velocity_command_within_the_limits(limiter_class):
+    limiter = limiter_class(np.zeros(7))
+    command = np.array([1.0, -1.0, 2.0, -2.0, 2.5, -2.5, 0.5])
+    positions = [np.zeros(7), np.zeros(7)]
+    smooth = LowPassFilter(5.0, np.zeros(7))  # libfranka's velocity commands are low-passed first
+    for _ in range(1000):
+        p, v = limiter(None, DT, smooth(command, DT))
+        positions.append(p)
+    assert_within_limits(np.array(positions), DT)
+    np.testing.assert_allclose(v, command, atol=1e-3)
+    with pytest.raises(ValueError, match="commanded position or velocity"):
+        limiter(None, DT)
+
+
+def test_ruckig_filter_settles_on_a_far_target_without_overshoot():
+    limiter = RuckigRateLimiter(np.zeros(7))
+    target = np.array([2.0, -2.0, 1.0, -1.0, 0.3, -0.3, 2.5])
+    positions = np.array([limiter(target, DT)[0] for _ in range(4000)])
+    overshoot = np.max(np.sign(target) * (positions - target), axis=0)
+    assert np.all(overshoot < 1e-3), overshoot
+    np.testing.assert_allclose(positions[-1], target, atol=1e-6)
+
+
+def run_jv(ctrl, actions: list[np.ndarray], q: np.ndarray, ticks: int = 17):
+    """Policy steps of ``ticks`` 1 ms ticks on a robot that does not move (the worst case for windup)."""
+    raw, cmd = [], []
+    for a in actions:
+        ctrl.set_action(a, q, np.zeros(7))
+        for _ in range(ticks):
+            ctrl.torque(q, np.zeros(7), DT)
+            raw.append(ctrl.raw_targets[0])
+            cmd.append(ctrl.targets)
+    return np.array(raw), cmd
+
+
+def test_velocity_space_safety_layer_does_not_wind_up():
+    """JV: what the limits hold back is not piled up ahead of the arm to be paid out after a reversal."""
+    ctrl = make_controller("JV", 1 / 60, safety=True)
+    q = panda_limits.Q_NEUTRAL.copy()
+    ctrl.reset(q, np.zeros(7))
+    forward, back = [np.ones(7)] * 6, [-np.ones(7)] * 12
+    raw, cmd = run_jv(ctrl, forward + back, q)
+    q_cmd = np.array([c[0] for c in cmd])
+    qd_cmd = np.array([c[1] for c in cmd])
+    np.testing.assert_allclose(raw, q_cmd)  # the space integrates from what was commanded
+    assert_within_limits(np.vstack([q, q, q_cmd]), DT)
+    bound = ctrl.config.joint_velocity_limit
+    assert np.all(np.abs(qd_cmd) <= bound + 1e-6)  # the old layer overshot it by 13 %
+    reversal = 6 * 17
+    assert np.min(qd_cmd[:reversal]) > -1e-9  # and backed up before going forward
+    turned = np.argmax(qd_cmd[reversal:] < 0, axis=0)
+    assert np.all(qd_cmd[reversal:][turned, range(7)] < 0)
+    # braking at the acceleration limit (plus the low-pass and the jerk ramp), not later
+    assert np.all(turned * DT < bound / panda_limits.QDD_MAX + 0.03), turned
+
+
+def test_velocity_space_safety_layer_stops_at_the_joint_limits():
+    ctrl = make_controller("JV", 1 / 60, safety=True)
+    q = panda_limits.Q_MAX - 0.05
+    ctrl.reset(q, np.zeros(7))
+    _, cmd = run_jv(ctrl, [np.ones(7)] * 180, q)
+    q_cmd = np.array([c[0] for c in cmd])
+    assert np.all(q_cmd <= panda_limits.Q_MAX + 1e-4), (q_cmd - panda_limits.Q_MAX).max(axis=0)
+    np.testing.assert_allclose(q_cmd[-1], panda_limits.Q_MAX, atol=1e-3)
+    np.testing.assert_allclose(cmd[-1][1], 0.0, atol=1e-2)
+
+
+@pytest.mark.parametrize("space", ["JV", "JP"])
+def test_a_hold_with_the_safety_layer_brakes_onto_the_held_position(space):
+    ctrl = make_controller(space, 1 / 60, safety=True)
+    q = panda_limits.Q_NEUTRAL.copy()
+    ctrl.reset(q, np.zeros(7))
+    _, cmd = run_jv(ctrl, [0.5 * np.ones(7)] * 10, q)
+    moving = cmd[-1][0]
+    assert np.max(np.abs(cmd[-1][1])) > 0.1  # it was moving when the hold came
+    ctrl.hold(moving, np.zeros(7))
+    held = []
+    for _ in range(1000):
+        ctrl.torque(q, np.zeros(7), DT)
+        held.append(ctrl.targets[0])
+    held = np.array(held)
+    assert_within_limits(np.vstack([cmd[-2][0], cmd[-1][0], held]), DT)
+    np.testing.assert_allclose(held[-1], moving, atol=1e-4)
+    np.testing.assert_allclose(ctrl.targets[1], 0.0, atol=1e-3)
 
 
 def test_libfranka_limiter_refuses_samples_beyond_its_guarantee():
