@@ -47,12 +47,16 @@ def check_policy(info: dict, task: str, action_space: str, observation_spec: str
 
 
 def training_metadata(model_path: Path) -> dict:
-    """What a trained model was made with: its run's ``train.json`` (a checkpoint: at its step count)."""
+    """What a trained model was made with: its run's ``train.json`` (a checkpoint: at its step count;
+    a shipped policy: its ``policy.json``)."""
     model_path = Path(model_path)
     if model_path.parent.name == "checkpoints":
         from policy_node.training import checkpoint_record
         return checkpoint_record(model_path)
-    return json.loads((model_path.parent / "train.json").read_text())
+    record, shipped = model_path.parent / "train.json", model_path.with_name("policy.json")
+    if not record.exists() and shipped.exists():
+        return json.loads(shipped.read_text())  # a shipped policy: its policy.json carries the run's record
+    return json.loads(record.read_text())
 
 
 def lineage(train: dict, max_depth: int = 16) -> dict | None:

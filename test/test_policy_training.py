@@ -87,10 +87,17 @@ def test_a_run_can_start_from_another_runs_checkpoint_with_its_own_hyperparamete
     from policy_node.policy_store import ship
     third = TrainConfig(**{**second.__dict__, "init": str(path)})
     train(third, tmp_path / "third", command="third")
-    shipped = json.loads(ship(tmp_path / "third", {}, root=tmp_path / "policies").with_name("policy.json").read_text())
+    shipped_model = ship(tmp_path / "third", {}, root=tmp_path / "policies")
+    shipped = json.loads(shipped_model.with_name("policy.json").read_text())
     assert shipped["initialised_from"]["command"] == "second"
     assert shipped["initialised_from"]["initialised_from"]["model"] == str(start)
     assert shipped["initialised_from"]["initialised_from"]["command"].startswith("first")
+    # A shipped policy (policy.json, no train.json) is a starting point too.
+    fourth = TrainConfig(**{**second.__dict__, "init": str(shipped_model)})
+    train(fourth, tmp_path / "fourth", command="fourth")
+    record = json.loads((tmp_path / "fourth" / "train.json").read_text())
+    assert record["initialised_from"]["model"] == str(shipped_model)
+    assert record["initialised_from"]["command"] == "third" and record["initialised_from"]["steps"] == 256
 
 
 def test_a_run_trained_through_the_safety_layer_is_recorded_shipped_and_evaluated_so(tmp_path):
