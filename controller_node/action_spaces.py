@@ -66,7 +66,8 @@ Like libfranka, the layer filters what the space commands:
   follows it (slowed to approach the joint limits without crossing them) and integrates it, and
   q_d restarts from the limiter's position every tick. Filtering the integrated q_d instead winds
   it up: whatever the limits hold back piles up ahead of the arm and is paid out after the policy
-  has reversed (the shipped push JV policy: 0 % success with that layer, 63 % with this one).
+  has reversed (the shipped push JV policy, ROS-free at 1 kHz: 0 % success with that layer, 57 %
+  with this one).
 * holding (no fresh action): the limiter alone brakes onto the held position.
 
 Metrics (:mod:`controller_node.metrics`): ECV from the joint velocity targets at each
