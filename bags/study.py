@@ -63,8 +63,8 @@ def shipped_spaces(task: str) -> list[str]:
 
 
 def sim_success(task: str, space: str) -> tuple[float, float, int]:
-    """(SR %, ACC cm, training steps) of the shipped policy in the nominal simulator, on as many
-    push episodes as its manifest's evaluation."""
+    """(SR %, ACC cm, training steps) of the shipped policy in the nominal simulator as it was
+    trained (control rate, safety layer), on as many push episodes as its manifest's evaluation."""
     from stable_baselines3 import PPO
 
     from policy_node.evaluation import evaluate
@@ -73,7 +73,8 @@ def sim_success(task: str, space: str) -> tuple[float, float, int]:
     path = policy_dir(task, space) / "model.zip"
     info = read_policy_info(path)
     summary = evaluate(PPO.load(path, device="cpu"), task, space, profile="nominal",
-                       control_hz=info["control_hz"], progress=False, controller_config=controller_config(info),
+                       control_hz=info["control_hz"], safety=bool(info.get("safety_layer", False)),
+                       progress=False, controller_config=controller_config(info),
                        push_episodes=int(info.get("evaluation", {}).get("episodes", 30)),
                        box_orientation=info["observation_spec"]["name"] == "push_pose")
     return summary["success_rate"], summary["acc_cm_mean"], int(info["steps"])

@@ -33,3 +33,26 @@ def test_reports_are_written_with_nan_as_empty_json(tmp_path):
 
 def test_the_shipped_reach_policies_are_found():
     assert "JV" in shipped_spaces("reach")
+
+
+def test_sim_success_evaluates_the_policy_as_it_was_trained(monkeypatch):
+    """Control rate, safety layer and episode count come from the shipped policy's policy.json."""
+    import stable_baselines3
+    import policy_node.evaluation
+    from bags.study import sim_success
+    from policy_node.policy_store import policy_dir, read_policy_info
+
+    calls = []
+
+    def fake_evaluate(model, task, space, **kwargs):
+        calls.append(kwargs)
+        return {"success_rate": 50.0, "acc_cm_mean": 2.0}
+
+    monkeypatch.setattr(stable_baselines3.PPO, "load", staticmethod(lambda *a, **k: None))
+    monkeypatch.setattr(policy_node.evaluation, "evaluate", fake_evaluate)
+    for space in ("JV", "CV"):
+        info = read_policy_info(policy_dir("push", space) / "model.zip")
+        assert sim_success("push", space) == (50.0, 2.0, int(info["steps"]))
+        assert calls[-1]["safety"] == bool(info.get("safety_layer", False))
+        assert calls[-1]["control_hz"] == info["control_hz"]
+        assert calls[-1]["push_episodes"] == info["evaluation"]["episodes"]

@@ -1,6 +1,8 @@
 """Topic-level integration: the reach and push graphs as real processes over DDS, on lockstep sim time."""
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -12,9 +14,7 @@ from test_graph_support import Observer, policy_path, running_graph, seq_rate, s
 REACH_SEED = 2
 EPISODE = 200 / 60.0
 # The push graph test runs one whole episode (400 policy steps = 6.67 s) with the tracker in the
-# loop: seed 2's box ends 1.5 cm from its goal ROS-free with THOR's estimate as the policy's box
-# position (1 kHz control). It runs the controller without the safety layer, as the policy was
-# trained: with it the policy loses its aim (README ## graph, main job).
+# loop, the controller's safety layer on or off as the policy was trained (its policy.json).
 PUSH_SEED = 2
 PUSH_EPISODE = 400 / 60.0
 
@@ -82,8 +82,10 @@ def test_reach_graph_episode_reaches_the_goal(reach_run):
 
 
 def test_push_graph_pushes_the_box_to_its_goal_with_the_tracker_in_the_loop(tmp_path):
-    overrides = {"policy": {"policy_path": str(policy_path("push")), "object_source": "tracker"},
-                 "controller": {"safety_layer": False}}
+    path = policy_path("push")
+    trained_with_safety = bool(json.loads(path.with_name("policy.json").read_text()).get("safety_layer", False))
+    overrides = {"policy": {"policy_path": str(path), "object_source": "tracker"},
+                 "controller": {"safety_layer": trained_with_safety}}
     watched = [topics.CAMERA_IMAGE, topics.TRACKED_OBJECT, topics.OBJECT_POSITION, topics.POLICY_ACTION,
                topics.GT_OBJECT_POSE, topics.GOAL]
     observer = Observer(watched)
