@@ -176,8 +176,9 @@ def test_a_killed_policy_makes_the_controller_hold_and_the_episode_resumes(tmp_p
         with running_graph(tmp_path, "reach", overrides, seed=2) as launcher:
             assert observer.wait_for(topics.POLICY_ACTION, 30, timeout=120)
             launcher.running["policy"].proc.send_signal(signal.SIGKILL)
-            last_action = stamp(_last(observer, topics.POLICY_ACTION))
             assert wait_until(lambda: _last(observer, topics.CONTROLLER_STATE).holding, timeout=30)
+            # Read only now: an action published just before the kill may still have been on its way.
+            last_action = stamp(_last(observer, topics.POLICY_ACTION))
             hold_at = min(stamp(m) for _, _, m in observer.get(topics.CONTROLLER_STATE)
                           if m.holding and stamp(m) > last_action)
             assert observer.wait_sim(hold_at + 1.0, timeout=60)
