@@ -24,6 +24,7 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from sim_bridge import topics  # noqa: E402
+from sim_bridge.demo import EPISODE_S  # noqa: E402
 from test_graph_support import Observer, running_graph, stamp  # noqa: E402
 
 
@@ -64,9 +65,12 @@ def main() -> int:
     tracked = [(stamp(m), w) for _, w, m in observer.get(topics.OBJECT_POSITION)]
     actions = np.array([(stamp(m), w) for _, w, m in observer.get(topics.POLICY_ACTION)])
     torques = np.array([(stamp(m), w) for _, w, m in observer.get(topics.TORQUE_COMMAND)])
+    # Only frames of the first episode: after it the policy may fall quiet (a box pushed off the
+    # table, THOR lost), and a frame then waits for an action that is not coming.
+    episode_end = actions[0, 0] + EPISODE_S
     wall_lat = []
     for t_img, w_track in tracked:
-        if t_img not in images:
+        if t_img not in images or not actions[0, 0] <= t_img <= episode_end:
             continue
         i = np.searchsorted(actions[:, 1], w_track)  # the first action sent after the tracker output
         if i >= len(actions):
@@ -77,11 +81,13 @@ def main() -> int:
         # Wall time only: the controller stamps with its own (lagging) view of /clock.
         wall_lat.append(torques[j, 1] - images[t_img])
     wall = wall1 - wall0
-    print(f"push graph on gap, safety layer on, {wall:.1f} s wall, load average {os.getloadavg()[0]:.1f}")
+    print(f"push graph on gap, safety layer on, {wall:.1f} s wall, load average {os.getloadavg()[0]:.1f}; "
+          f"{len(actions)} actions, the last at sim {actions[-1, 0] - actions[0, 0]:.2f} s after the first")
     print(f"real-time factor (lockstep): {(sim1 - sim0) / wall:.3f}")
     if wall_lat:
         print(f"camera frame -> torque command: wall p50 {np.median(wall_lat) * 1e3:.1f} ms, "
-              f"p95 {np.percentile(wall_lat, 95) * 1e3:.1f} ms ({len(wall_lat)} frames)")
+              f"p95 {np.percentile(wall_lat, 95) * 1e3:.1f} ms ({len(wall_lat)} frames of the first "
+              f"{EPISODE_S:.2f} s episode)")
     for name in pids:
         print(f"CPU {name:13s} {100 * (cpu1[name] - cpu0[name]) / wall:6.1f} % of one core")
     return 0
