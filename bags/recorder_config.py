@@ -9,10 +9,12 @@ from bags.durable_writer import STORAGES
 from sim_bridge import topics
 
 ALL = "*"  # topics: ["*"] records every topic seen on the graph
-# What the offline metrics (bags.metrics) read, plus the torque commands.
-METRICS_TOPICS: tuple[str, ...] = tuple(t.name for t in (
+# What the offline metrics (bags.metrics) read, plus the torque commands and the tracker's box
+# estimate (the push policy's input: graph_demo sets it against the true box).
+DEFAULT_TOPICS: tuple[str, ...] = tuple(t.name for t in (
     topics.JOINT_STATES, topics.POLICY_ACTION, topics.CONTROLLER_STATE, topics.TORQUE_COMMAND, topics.GOAL,
-    topics.EPISODE_EVENTS, topics.BRIDGE_STATUS, topics.GT_EE_POSE, topics.GT_OBJECT_POSE, topics.CLOCK_TOPIC))
+    topics.EPISODE_EVENTS, topics.BRIDGE_STATUS, topics.GT_EE_POSE, topics.GT_OBJECT_POSE, topics.CLOCK_TOPIC,
+    topics.OBJECT_POSITION))
 
 
 def default_output() -> str:
@@ -24,7 +26,7 @@ def default_output() -> str:
 class RecorderConfig:
     output: str = ""  # bag directory to create; "" = default_output()
     storage: str = "mcap"
-    topics: tuple[str, ...] = METRICS_TOPICS
+    topics: tuple[str, ...] = DEFAULT_TOPICS
     flush_period: float = 1.0  # s: at most this much is lost to a SIGKILL
     discovery_period: float = 1.0  # s between looks for new publishers
     queue_depth: int = 1000  # subscription history: absorbs bursts while the bag writes

@@ -59,6 +59,9 @@ def evaluate(bag: Path, seed: int, out: Path) -> dict:
                                   bag=str(bag), q_sim=q_replay)
         loop = [(m.loop_period, m.compute_time) for _, m in reader.messages(topics.CONTROLLER_STATE.name)]
         js = episode.joint_states
+        tracked = np.array([(m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, m.point.x, m.point.y)
+                            for _, m in reader.messages(topics.OBJECT_POSITION.name)]
+                           if topics.OBJECT_POSITION.name in reader.topics else np.zeros((0, 3)))
     period, compute = np.array(loop).T
     wall = js.bag_t[-1] - js.bag_t[0]
     timing = {"real_time_factor": float((js.t[-1] - js.t[0]) / wall) if wall > 0 else None,
@@ -67,14 +70,31 @@ def evaluate(bag: Path, seed: int, out: Path) -> dict:
               "controller_compute_ms_p50": float(np.median(compute) * 1e3),
               "controller_compute_ms_p99": float(np.percentile(compute, 99) * 1e3)}
     png = out / "demo.png"
-    _plot(episode, q_replay, png)
+    _plot(episode, q_replay, png, tracked)
+    actions = episode.actions.t
     return {"bag": str(bag), "seed": seed, "success": report.success, "acc_cm": report.acc_cm,
             "ecv_pct": 100 * report.ecv, "nte": report.nte, "ote_rad": report.ote_rad, "ote_cm": report.ote_cm,
             "policy_steps": report.policy_steps, "timing": timing, "notes": report.notes, "plot": str(png),
-            "box_lost": report.box_lost}
+            "box_lost": report.box_lost,
+            "tracker_error_cm": tracker_error_cm(tracked, episode.box, actions[0], actions[-1])}
 
 
-def _plot(episode, q_replay, png: Path) -> None:
+def tracker_error_cm(tracked, box, t0: float, t1: float) -> dict | None:
+    """THOR's box estimates (rows of sim time, x, y) against the true box on the table plane, over
+    [t0, t1]: median and 95th percentile in cm, and how many estimates; None without any."""
+    import numpy as np
+
+    tracked = np.asarray(tracked, dtype=float).reshape(-1, 3)
+    tracked = tracked[(tracked[:, 0] >= t0) & (tracked[:, 0] <= t1)]
+    if box is None or not len(box) or not len(tracked):
+        return None
+    i = np.clip(np.searchsorted(box.t, tracked[:, 0]), 1, len(box.t) - 1)
+    i -= (tracked[:, 0] - box.t[i - 1]) < (box.t[i] - tracked[:, 0])  # the nearer of the two neighbours
+    error = 100.0 * np.hypot(*(tracked[:, 1:3] - box.xyz[i, :2]).T)
+    return {"median": float(np.median(error)), "p95": float(np.percentile(error, 95)), "estimates": int(len(error))}
+
+
+def _plot(episode, q_replay, png: Path, tracked) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -88,9 +108,11 @@ def _plot(episode, q_replay, png: Path) -> None:
     if episode.box is not None and len(episode.box):
         ax.plot(episode.box.xyz[:, 0], episode.box.xyz[:, 1], label="box")
         ax.plot(*episode.box.xyz[0, :2], "ks", label="box start")
+    if len(tracked):
+        ax.plot(tracked[:, 1], tracked[:, 2], ".", color="0.5", markersize=2, label="box, THOR's estimate")
     if episode.goal is not None:
         ax.plot(episode.goal[0], episode.goal[1], "r*", markersize=14, label="goal")
-    ax.set(xlabel="x [m]", ylabel="y [m]", title="paths on the table (ground truth, top view)")
+    ax.set(xlabel="x [m]", ylabel="y [m]", title="paths on the table (top view)")
     ax.axis("equal")
     ax.legend()
     ax = axes[1]
@@ -119,6 +141,9 @@ def summary_text(r: dict) -> str:
         f"  loop: real-time factor {rtf} (lockstep), controller period p50 {t['controller_period_ms_p50']:.2f} ms "
         f"p99 {t['controller_period_ms_p99']:.2f} ms (wall), compute p50 {t['controller_compute_ms_p50']:.2f} ms "
         f"p99 {t['controller_compute_ms_p99']:.2f} ms",
+    ] + ([] if not r.get("tracker_error_cm") else [
+        f"  THOR vs the true box: median {r['tracker_error_cm']['median']:.1f} cm, "
+        f"p95 {r['tracker_error_cm']['p95']:.1f} cm ({r['tracker_error_cm']['estimates']} estimates)"]) + [
         f"  bag {r['bag']}", f"  plot {r['plot']}"] + [f"  note: {n}" for n in r["notes"]])
 
 
