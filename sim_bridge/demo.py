@@ -59,9 +59,8 @@ def evaluate(bag: Path, seed: int, out: Path) -> dict:
                                   bag=str(bag), q_sim=q_replay)
         loop = [(m.loop_period, m.compute_time) for _, m in reader.messages(topics.CONTROLLER_STATE.name)]
         js = episode.joint_states
-        tracked = np.array([(m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, m.point.x, m.point.y)
-                            for _, m in reader.messages(topics.OBJECT_POSITION.name)]
-                           if topics.OBJECT_POSITION.name in reader.topics else np.zeros((0, 3)))
+        tracked = (reader.positions(topics.OBJECT_POSITION.name)
+                   if topics.OBJECT_POSITION.name in reader.topics else None)
     period, compute = np.array(loop).T
     wall = js.bag_t[-1] - js.bag_t[0]
     timing = {"real_time_factor": float((js.t[-1] - js.t[0]) / wall) if wall > 0 else None,
@@ -80,17 +79,19 @@ def evaluate(bag: Path, seed: int, out: Path) -> dict:
 
 
 def tracker_error_cm(tracked, box, t0: float, t1: float) -> dict | None:
-    """THOR's box estimates (rows of sim time, x, y) against the true box on the table plane, over
-    [t0, t1]: median and 95th percentile in cm, and how many estimates; None without any."""
+    """THOR's box estimates against the true box (both ``bags.reader.Positions``) on the table plane,
+    over [t0, t1] of sim time: median and 95th percentile in cm, and how many estimates; None
+    without any."""
     import numpy as np
 
-    tracked = np.asarray(tracked, dtype=float).reshape(-1, 3)
-    tracked = tracked[(tracked[:, 0] >= t0) & (tracked[:, 0] <= t1)]
-    if box is None or not len(box) or not len(tracked):
+    if tracked is None or box is None or not len(box):
         return None
-    i = np.clip(np.searchsorted(box.t, tracked[:, 0]), 1, len(box.t) - 1)
-    i -= (tracked[:, 0] - box.t[i - 1]) < (box.t[i] - tracked[:, 0])  # the nearer of the two neighbours
-    error = 100.0 * np.hypot(*(tracked[:, 1:3] - box.xyz[i, :2]).T)
+    tracked = tracked.select((tracked.t >= t0) & (tracked.t <= t1))
+    if not len(tracked):
+        return None
+    i = np.clip(np.searchsorted(box.t, tracked.t), 1, len(box.t) - 1)
+    i -= (tracked.t - box.t[i - 1]) < (box.t[i] - tracked.t)  # the nearer of the two neighbours
+    error = 100.0 * np.hypot(*(tracked.xyz[:, :2] - box.xyz[i, :2]).T)
     return {"median": float(np.median(error)), "p95": float(np.percentile(error, 95)), "estimates": int(len(error))}
 
 
@@ -108,8 +109,8 @@ def _plot(episode, q_replay, png: Path, tracked) -> None:
     if episode.box is not None and len(episode.box):
         ax.plot(episode.box.xyz[:, 0], episode.box.xyz[:, 1], label="box")
         ax.plot(*episode.box.xyz[0, :2], "ks", label="box start")
-    if len(tracked):
-        ax.plot(tracked[:, 1], tracked[:, 2], ".", color="0.5", markersize=2, label="box, THOR's estimate")
+    if tracked is not None and len(tracked):
+        ax.plot(tracked.xyz[:, 0], tracked.xyz[:, 1], ".", color="0.5", markersize=2, label="box, THOR's estimate")
     if episode.goal is not None:
         ax.plot(episode.goal[0], episode.goal[1], "r*", markersize=14, label="goal")
     ax.set(xlabel="x [m]", ylabel="y [m]", title="paths on the table (top view)")

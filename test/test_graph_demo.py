@@ -18,13 +18,15 @@ def test_tracker_error_compares_each_estimate_with_the_true_box_nearest_in_time(
     box = _box()
     t = np.array([0.5, 1.004, 1.5, 1.9])  # 1.004 is nearer the sample at 1.00 than at 1.01
     truth_x = 0.5 + 0.05 * np.round(t, 2)
-    tracked = np.stack([t, truth_x + np.array([0.01, 0.02, 0.0, 0.30]), np.zeros(4)], axis=1)
+    xyz = np.stack([truth_x + np.array([0.01, 0.02, 0.0, 0.30]), np.zeros(4), np.full(4, 0.03)], axis=1)
+    tracked = Positions(t, t, xyz)
     error = tracker_error_cm(tracked, box, 0.0, 1.6)  # the last estimate is after the window
     assert error["estimates"] == 3
     assert error["median"] == pytest.approx(1.0, abs=1e-6)
     assert error["p95"] == pytest.approx(np.percentile([1.0, 2.0, 0.0], 95), abs=1e-6)
-    assert tracker_error_cm(np.zeros((0, 3)), box, 0.0, 1.0) is None
+    assert tracker_error_cm(None, box, 0.0, 1.0) is None
     assert tracker_error_cm(tracked, None, 0.0, 1.0) is None
+    assert tracker_error_cm(tracked, box, 5.0, 6.0) is None  # none in the window
 
 
 def test_the_summary_names_a_lost_box_and_the_tracker_error():
