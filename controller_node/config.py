@@ -77,7 +77,7 @@ class ControllerConfig:
     rmp_action_scale: float = 0.5
     rmp_goal_gain: float = 100.0
     rmp_goal_damping: float = 30.0
-    rmp_reactive_gain: float = 20.0
+    rmp_reactive_gain: float = 100.0
     rmp_reactive_damping: float = 3.0
     rmp_limit_damping: float = 1.0
     rmp_limit_sigma: float = 0.5

@@ -45,7 +45,7 @@ ROS parameters (defaults in controller_node/config/controller.yaml):
   state_publish_divider  publish /controller/state every N ticks (1)
   rmp_action_scale    RMP: rad of reactive displacement per unit action (0.5)
   rmp_goal_gain, rmp_goal_damping          goal attractor (1/s^2, 1/s: 100, 30)
-  rmp_reactive_gain, rmp_reactive_damping  reactive joint RMP (20, 3)
+  rmp_reactive_gain, rmp_reactive_damping  reactive joint RMP (100, 3)
   rmp_limit_damping, rmp_limit_sigma, rmp_limit_barrier   joint-limit RMP (1, 0.5, 1e-3)
   rmp_baseline        true: goal attractor on (residual learning) | false (vanilla)
   rmp_rate            Hz at which RMPflow is re-evaluated (120)
@@ -80,7 +80,7 @@ PARAMETERS: dict[str, object] = {
     "rmp_action_scale": 0.5,
     "rmp_goal_gain": 100.0,
     "rmp_goal_damping": 30.0,
-    "rmp_reactive_gain": 20.0,
+    "rmp_reactive_gain": 100.0,
     "rmp_reactive_damping": 3.0,
     "rmp_limit_damping": 1.0,
     "rmp_limit_sigma": 0.5,

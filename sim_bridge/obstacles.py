@@ -26,7 +26,6 @@ CYLINDER_RADIUS_RANGE = (0.02, 0.04)
 CYLINDER_HALF_HEIGHT_RANGE = (0.05, 0.10)
 # Where along start -> goal the obstacles sit (fraction of the segment).
 SEGMENT_FRACTION_RANGE = (0.3, 0.75)
-MIN_GOAL_DISTANCE = 0.25  # m from the start TCP, so that obstacles fit between
 START_CLEARANCE = 0.08  # m between an obstacle's bounding sphere and the start TCP (the hand is ~0.1 m wide)
 GOAL_CLEARANCE = 0.04  # m between an obstacle's bounding sphere and the goal
 TABLE_CLEARANCE = 0.01  # m between an obstacle's bounding sphere and the table top
@@ -77,7 +76,7 @@ def _inner_radius(kind: str, size: np.ndarray) -> float:
 
 def sample_obstacles(rng: np.random.Generator, start: np.ndarray, goal: np.ndarray, n: int,
                      max_tries: int = 500) -> list[Obstacle] | None:
-    """n obstacles between ``start`` and ``goal``, or None if none fit (the caller re-samples the goal)."""
+    """n obstacles between ``start`` and ``goal``, or None if none fit (the caller samples again)."""
     axis = goal - start
     length = float(np.linalg.norm(axis))
     axis = axis / length

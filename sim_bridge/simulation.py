@@ -47,6 +47,10 @@ PHYSICS_DT = 0.001  # s
 # it (0 %).
 REACH_GOAL_LOW = np.array([0.30, -0.30, 0.15])
 REACH_GOAL_HIGH = np.array([0.65, 0.30, 0.55])
+# The obstacle scene's goal is fixed, as the thesis fixes it (chapter 7.4: "we could fix the goal
+# in the current experiments"); only the obstacles are re-sampled. 0.45 m from the start TCP, in
+# front of and below it. With a goal re-sampled every episode, 20-40 k steps of TD3 reached none.
+OBSTACLE_GOAL = np.array([0.65, 0.0, 0.20])
 PUSH_BOX_LOW = np.array([0.42, -0.08])
 PUSH_BOX_HIGH = np.array([0.50, 0.08])
 PUSH_DISTANCE_RANGE = (0.10, 0.20)
@@ -172,10 +176,8 @@ class PandaSim:
     def _sample_obstacle_episode(self, rng: np.random.Generator, episode: Episode) -> None:
         mujoco.mj_kinematics(self.model, self.data)
         start = self.data.site_xpos[self._tcp_site].copy()
+        goal = OBSTACLE_GOAL.copy()
         while True:
-            goal = rng.uniform(REACH_GOAL_LOW, REACH_GOAL_HIGH)
-            if np.linalg.norm(goal - start) < obstacle_sampling.MIN_GOAL_DISTANCE:
-                continue
             placed = obstacle_sampling.sample_obstacles(rng, start, goal, self.n_obstacles)
             if placed is None:
                 continue

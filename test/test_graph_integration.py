@@ -133,8 +133,11 @@ def _ros_free_obstacle_episode(seed: int) -> dict:
     from policy_node.obstacle.runtime import DEFAULT_POLICY, deployment_requirements
 
     needs = deployment_requirements(DEFAULT_POLICY)
-    env = PandaObstacleEnv(n_obstacles=1, baseline=needs["controller"]["rmp_baseline"], seed=0,
-                           encoder_weights=needs["vae_encoder"]["weights_path"])
+    controller = needs["controller"]
+    env = PandaObstacleEnv(n_obstacles=1, baseline=controller["rmp_baseline"], seed=0,
+                           encoder_weights=needs["vae_encoder"]["weights_path"],
+                           controller_config={k: v for k, v in controller.items()
+                                              if k.startswith("rmp_") and k != "rmp_baseline"})
     model = PERTD3.load(DEFAULT_POLICY, device="cpu")
     tcp = []
     try:

@@ -43,14 +43,28 @@ def test_prioritized_replay_samples_in_proportion_to_priority():
     assert buf.max_priority == pytest.approx(3.0)
 
 
+def test_bad_training_settings_are_rejected():
+    from policy_node.obstacle.training import ObstacleTrainConfig
+    for bad in ({"exploration_noise": (0.5,)}, {"exploration_noise": (-0.1, 0.1)}, {"eval_every": -1},
+                {"eval_episodes": 0}, {"mode": "XL"}, {"total_steps": 0}):
+        with pytest.raises(ValueError):
+            ObstacleTrainConfig(**bad)
+
+
 def test_short_td3_run_writes_model_episodes_and_manifest(tmp_path):
     from policy_node.obstacle.training import ObstacleTrainConfig, train
-    config = ObstacleTrainConfig(mode="VL", total_steps=150, learning_starts=100, encoder_weights="fresh")
+    config = ObstacleTrainConfig(mode="VL", total_steps=150, learning_starts=100, encoder_weights="fresh",
+                                 eval_every=75, eval_episodes=1)
     path = train(config, tmp_path)
     assert path.is_file()
     record = json.loads((tmp_path / "train.json").read_text())
     assert record["steps"] == 150 and record["baseline"] is False
     assert record["encoder"]["weights"].startswith("fresh")
+    assert record["exploration_noise"] == [0.2, 0.1] and record["controller"]["rmp_action_scale"] == 0.5
+    # Deterministic validation at 75 and 150 steps; the better one is kept as best_model.zip.
+    rows = (tmp_path / "evaluations.csv").read_text().splitlines()
+    assert rows[0].startswith("timesteps,success_rate") and [r.split(",")[0] for r in rows[1:]] == ["75", "150"]
+    assert (tmp_path / "best_model.zip").is_file() and record["best_validation"]["timesteps"] in (75, 150)
     lines = (tmp_path / "episodes.csv").read_text().splitlines()
     assert lines[0].startswith("timesteps,return,length,success,collision")
     from policy_node.obstacle.per_td3 import PERTD3
@@ -66,7 +80,7 @@ def test_ship_copies_the_policy_its_encoder_and_its_evaluation(tmp_path):
     from policy_node.obstacle.training import ObstacleTrainConfig, train
 
     run = tmp_path / "VL_run"
-    train(ObstacleTrainConfig(mode="VL", total_steps=150, learning_starts=100, encoder_weights="fresh"), run)
+    train(ObstacleTrainConfig(mode="VL", total_steps=150, learning_starts=100, encoder_weights="fresh", eval_every=0), run)
     with pytest.raises(ValueError, match="no evaluation of run VL_run"):
         ship(run, [], root=tmp_path / "policies")
     record = json.loads((run / "train.json").read_text())
@@ -82,6 +96,8 @@ def test_ship_copies_the_policy_its_encoder_and_its_evaluation(tmp_path):
     assert shipped.parent.name == "VL" and manifest["mode"] == "VL" and manifest["action_space"] == "RMP"
     assert manifest["policy_sha256"] == hashlib.sha256(shipped.read_bytes()).hexdigest()
     assert shipped.with_name("vae_encoder.pt").read_bytes() == encoder.read_bytes()
-    assert manifest["evaluation_episodes"] == evaluation["episodes"]
+    assert manifest["evaluation_episodes"] == evaluation["episodes"] and manifest["checkpoint"] == "model.zip"
     from policy_node.obstacle.runtime import deployment_requirements
-    assert deployment_requirements(shipped)["controller"]["rmp_baseline"] is False
+    controller = deployment_requirements(shipped)["controller"]
+    assert controller["rmp_baseline"] is False
+    assert controller["rmp_reactive_gain"] == record["controller"]["rmp_reactive_gain"] == 100.0

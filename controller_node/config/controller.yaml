@@ -29,7 +29,7 @@ controller:
     rmp_action_scale: 0.5       # rad of reactive joint displacement per unit action
     rmp_goal_gain: 100.0        # 1/s^2, goal attractor f = gain (-d) - damping d_dot
     rmp_goal_damping: 30.0      # 1/s
-    rmp_reactive_gain: 20.0     # 1/s^2, reactive joint-space RMP
+    rmp_reactive_gain: 100.0    # 1/s^2, reactive joint-space RMP (the goal attractor's stiffness)
     rmp_reactive_damping: 3.0   # 1/s
     rmp_limit_damping: 1.0      # 1/s, joint-limit RMP
     rmp_limit_sigma: 0.5        # rad/s

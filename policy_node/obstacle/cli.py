@@ -19,11 +19,17 @@ def train_main(argv: list[str] | None = None) -> int:
     p.add_argument("--encoder", default=None, help="beta-VAE checkpoint; 'fresh' = untrained; default: shipped")
     p.add_argument("--out", type=Path, default=RUNS)
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--noise", type=float, nargs=2, default=None, metavar=("START", "END"),
+                   help="exploration sigma at the start and the end (default 0.2 0.1; Table B.1: 0.5 0.3)")
+    p.add_argument("--eval-every", type=int, default=5000, help="env steps between validation runs (0: none)")
+    p.add_argument("--eval-episodes", type=int, default=10)
     args = p.parse_args(argv)
-    from policy_node.obstacle.training import ObstacleTrainConfig, train
+    from policy_node.obstacle.training import EXPLORATION_NOISE, ObstacleTrainConfig, train
     for seed in args.seeds:
         config = ObstacleTrainConfig(mode=args.mode, seed=seed, total_steps=args.steps, n_obstacles=args.obstacles,
-                                     encoder_weights=args.encoder, threads=args.threads)
+                                     encoder_weights=args.encoder, threads=args.threads,
+                                     exploration_noise=tuple(args.noise or EXPLORATION_NOISE),
+                                     eval_every=args.eval_every, eval_episodes=args.eval_episodes)
         out = args.out / f"{args.mode}_o{args.obstacles}_s{seed}"
         path = train(config, out, command=" ".join(["obstacle_train", *(argv if argv is not None else sys.argv[1:])]))
         print(f"saved {path}")
@@ -39,13 +45,15 @@ def eval_main(argv: list[str] | None = None) -> int:
     p.add_argument("--obstacles", type=int, choices=(1, 3), default=1)
     p.add_argument("--encoder", default=None)
     p.add_argument("--json", type=Path, default=None)
+    p.add_argument("--checkpoint", default="model.zip",
+                   help="policy file in each run folder: model.zip (final) or best_model.zip (best validation)")
     args = p.parse_args(argv)
     from policy_node.obstacle.evaluation import evaluate_baseline, evaluate_run
     results = []
     if args.baseline:
         results.append(evaluate_baseline(args.episodes, args.obstacles, args.encoder))
     for run in args.runs:
-        results.append(evaluate_run(run, args.episodes, args.obstacles, args.encoder))
+        results.append(evaluate_run(run, args.episodes, args.obstacles, args.encoder, args.checkpoint))
     for r in results:
         print(json.dumps({k: v for k, v in r.items() if k != "episodes"}))
     if args.json:

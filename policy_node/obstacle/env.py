@@ -1,16 +1,16 @@
 """``PandaObstacle-v0``: reach a goal past 1 or 3 obstacles, seen through the beta-VAE, in the RMP space.
 
-Simulator: :class:`sim_bridge.simulation.PandaSim` ``('obstacle', n_obstacles=1|3)``; every
-reset re-samples the goal and the obstacles (kind, size, pose, texture), the first one on the
-straight start-goal segment. Action: the RMP space (:mod:`controller_node.rmp_space`, 7-D,
+Simulator: :class:`sim_bridge.simulation.PandaSim` ``('obstacle', n_obstacles=1|3)``; the goal
+is fixed (``OBSTACLE_GOAL``, as the thesis fixes it) and every reset re-samples the obstacles
+(kind, size, pose, texture), the first one on the straight start-goal segment. Action: the RMP space (:mod:`controller_node.rmp_space`, 7-D,
 a in [-1, 1]^7 -> reactive displacement d_q = 0.5 a rad) with the goal attractor on
 (``baseline=True``: residual policy learning, RPL) or off (vanilla learning, VL).
 
 Observation s_r = [q, qd, x, xd, z, x_g] (:mod:`policy_node.obstacle.observation`, shared with the policy node; 39 values, scaled: q - Q_NEUTRAL (rad), qd / 2
 (rad/s), 2 (x - c) with c = (0.5, 0, 0.3) m, 2 xd (m/s), z (16-D latent mean, tanh-bounded),
 2 (x_g - c)). x, xd: TCP position and velocity from q, qd by the Panda model. x_g is an
-addition to the thesis's s_r: the thesis fixes one goal for all episodes, this scene samples
-one per episode, and the RPL baseline knows it anyway.
+addition to the thesis's s_r, constant while the scene fixes the goal; it keeps the policy's
+input ready for a goal that moves (the thesis's high-level policy).
 
 Camera: the scene camera renders 128x128 RGB at 30 Hz, every second policy step (and at
 reset), and the encoder's latent mean is held in between; an image plus an encoding cost

@@ -14,17 +14,17 @@ import numpy as np
 EVAL_SEED0 = 1_000_000
 
 
-def run_episodes(env, act, n_episodes: int) -> dict:
+def run_episodes(env, act, n_episodes: int, seed0: int = EVAL_SEED0) -> dict:
     episodes = []
     for i in range(n_episodes):
-        obs, _ = env.reset(options={"episode_seed": EVAL_SEED0 + i})
+        obs, _ = env.reset(options={"episode_seed": seed0 + i})
         ret, done, length = 0.0, False, 0
         while not done:
             obs, r, terminated, truncated, info = env.step(act(obs))
             ret += r
             length += 1
             done = terminated or truncated
-        episodes.append({"seed": EVAL_SEED0 + i, "success": bool(info["is_success"]),
+        episodes.append({"seed": seed0 + i, "success": bool(info["is_success"]),
                          "collision": bool(info["collision"]), "near_goal": bool(info["near_goal"]),
                          "return": ret, "length": length, "final_distance": info["distance"]})
     rate = lambda key: 100.0 * float(np.mean([e[key] for e in episodes]))  # noqa: E731
@@ -43,16 +43,18 @@ def evaluate_baseline(n_episodes: int = 20, n_obstacles: int = 1, encoder_weight
 
 
 def evaluate_run(run_dir: Path, n_episodes: int = 20, n_obstacles: int = 1,
-                 encoder_weights: str | None = None) -> dict:
+                 encoder_weights: str | None = None, checkpoint: str = "model.zip") -> dict:
     from policy_node.obstacle.env import PandaObstacleEnv
     from policy_node.obstacle.per_td3 import PERTD3
     run_dir = Path(run_dir)
     record = json.loads((run_dir / "train.json").read_text())
     config = record["config"]
     weights = encoder_weights or config.get("encoder_weights")
-    env = PandaObstacleEnv(n_obstacles=n_obstacles, baseline=record["baseline"], seed=0, encoder_weights=weights)
-    model = PERTD3.load(run_dir / "model.zip", device="cpu")
+    env = PandaObstacleEnv(n_obstacles=n_obstacles, baseline=record["baseline"], seed=0, encoder_weights=weights,
+                           controller_config=record.get("controller"))
+    model = PERTD3.load(run_dir / checkpoint, device="cpu")
     result = run_episodes(env, lambda obs: model.predict(obs, deterministic=True)[0], n_episodes)
     env.close()
-    return {"name": run_dir.name, "mode": config["mode"], "seed": config["seed"], "steps": record["steps"],
+    return {"name": run_dir.name, "checkpoint": checkpoint, "mode": config["mode"], "seed": config["seed"],
+            "steps": record["steps"],
             "n_obstacles": n_obstacles, **result}

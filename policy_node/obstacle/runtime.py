@@ -5,7 +5,8 @@ mean of the latest camera image (``/perception/latent`` from the ``vae_encoder``
 observation is :func:`policy_node.obstacle.observation.obstacle_observation`, the function
 the training environment uses. The policy's ``manifest.json`` says what it needs from the rest
 of the graph (:func:`deployment_requirements`): the RMP goal attractor on for residual learning
-(RPL) and off for vanilla learning (VL), and the very encoder weights it was trained with.
+(RPL) and off for vanilla learning (VL), the RMP gains and action scale it was trained with,
+and the very encoder weights it was trained with.
 """
 from __future__ import annotations
 
@@ -55,7 +56,9 @@ def deployment_requirements(policy_path: Path) -> dict:
     """What the graph must run for this policy: ``{"controller": {...}, "vae_encoder": {...}}``."""
     manifest = read_manifest(policy_path)
     encoder = Path(policy_path).with_name(manifest["encoder"]["weights"])
-    return {"controller": {"action_space": RMP_SPACE, "rmp_baseline": manifest["mode"] == "RPL"},
+    controller = {"action_space": RMP_SPACE, "rmp_baseline": manifest["mode"] == "RPL"}
+    controller.update(manifest.get("controller", {}))
+    return {"controller": controller,
             "vae_encoder": {"weights_path": str(encoder)}}
 
 

@@ -38,17 +38,21 @@ def ship(run_dir: Path, evaluations: list[dict], root: Path = POLICY_ROOT) -> Pa
         raise ValueError(f"the run's encoder {encoder} is missing or changed since training")
     dest = Path(root) / mode
     dest.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(run_dir / "model.zip", dest / "model.zip")
+    # The checkpoint that was evaluated is the one shipped (final or best on validation).
+    checkpoint = own[0].get("checkpoint", "model.zip")
+    shutil.copyfile(run_dir / checkpoint, dest / "model.zip")
     shutil.copyfile(encoder, dest / "vae_encoder.pt")
     c = POSITION_CENTRE
     manifest = {
         "policy": "model.zip", "policy_sha256": _sha256(dest / "model.zip"),
         "algorithm": ALGORITHM, "mode": mode, "action_space": "RMP", "env": train["env"],
+        "controller": train.get("controller", {}),
         "observation": f"s_r = [q - Q_NEUTRAL, qd / 2, 2 (x - c), 2 xd, z ({train['env']['latent_dim']}), "
                        f"2 (x_g - c)], c = ({c[0]:g}, {c[1]:g}, {c[2]:g}) m",
         "encoder": {"weights": "vae_encoder.pt", "sha256": _sha256(dest / "vae_encoder.pt"),
                     "source": f"{encoder} (the encoder the run was trained with)"},
-        "training": {k: v for k, v in train.items() if k not in ("env", "encoder", "baseline")},
+        "checkpoint": checkpoint,
+        "training": {k: v for k, v in train.items() if k not in ("env", "controller", "encoder", "baseline")},
         "evaluation": [{k: v for k, v in e.items() if k != "episodes"}
                        for e in evaluations if e.get("mode") == "baseline" or e is own[0]],
         "evaluation_episodes": own[0]["episodes"],

@@ -4,14 +4,17 @@ Algorithm: Stable-Baselines3 TD3 with prioritized replay (:mod:`policy_node.obst
 Networks: MLPs with two hidden layers, actor 100-100 (Table B.2.2.2), critic 256-256 (the
 thesis's 500-500 costs ~4x the update time on this shared CPU), ReLU hidden units in both
 (SB3 shares one activation; the thesis's actor uses tanh), tanh actor output.
-Table B.1: policy noise 0.2, exploration noise 0.5 -> 0.3 (Gaussian, linear over the run),
-memory 300000, batch 64, learning rate 1e-3; max episode steps: see the env (300 here).
+Table B.1: policy noise 0.2, memory 300000, batch 64, learning rate 1e-3; max episode steps: see the env (300 here).
 Other TD3 settings are SB3's defaults (gamma 0.99, tau 0.005, policy delay 2, noise clip 0.5),
-one gradient step per environment step after 1000 warm-up steps.
+one gradient step per environment step after 1000 warm-up steps. Exploration: Gaussian, sigma
+0.2 -> 0.1 linear over the run (Table B.1's 0.5 -> 0.3 is ``--noise 0.5 0.3``; see
+EXPLORATION_NOISE for why not the default).
 
 Outputs under ``out_dir``: ``model.zip``, ``episodes.csv`` (every training episode: env steps,
 return, length, success, collision, final distance, the four reward terms), ``train.json``
-(settings, encoder, wall time), SB3's ``progress.csv``.
+(settings, the RMP space's gains, encoder, wall time, best validation), SB3's ``progress.csv``,
+``evaluations.csv`` and ``best_model.zip`` (deterministic validation every ``eval_every`` steps on
+episodes VALIDATION_SEED0 + i, disjoint from the held-out evaluation's).
 """
 from __future__ import annotations
 
@@ -38,10 +41,19 @@ TD3_HYPERPARAMETERS = {
     "target_noise_clip": 0.5,
 }
 POLICY_KWARGS = {"net_arch": {"pi": [100, 100], "qf": [256, 256]}}
-EXPLORATION_NOISE = (0.5, 0.3)  # sigma at the start and at the end of training
+# Gaussian exploration noise, sigma at the start and at the end of training. Table B.1 gives
+# 0.5 -> 0.3; in this RMP space (0.5 rad of reactive displacement per unit action, stiffness
+# 100 s^-2) white noise of sigma 0.5 alone turns a scripted detour that succeeds on 19 of 20
+# episodes into 0 of 20 (85 % collisions; sigma 0.2: 65 %, 0.1: 90 % success), so nothing the
+# critic sees succeeds. TABLE_B1_NOISE stays selectable (--noise 0.5 0.3).
+EXPLORATION_NOISE = (0.2, 0.1)
+TABLE_B1_NOISE = (0.5, 0.3)
+VALIDATION_SEED0 = 2_000_000  # deterministic checks during training; held-out evaluation uses 1_000_000+
 PER = {"alpha": 0.6, "beta0": 0.4}
 MODES = {"RPL": True, "VL": False}  # mode -> the RMP goal attractor (baseline) on
 TERMS = ("collide", "goal", "dist", "control")
+RMP_SETTINGS = ("rmp_action_scale", "rmp_goal_gain", "rmp_goal_damping", "rmp_reactive_gain",
+                "rmp_reactive_damping", "rmp_limit_damping", "rmp_limit_sigma", "rmp_limit_barrier", "rmp_rate")
 
 
 @dataclass
@@ -53,12 +65,26 @@ class ObstacleTrainConfig:
     encoder_weights: str | None = None  # None: the shipped weights if present, else fresh
     threads: int = 1
     learning_starts: int = TD3_HYPERPARAMETERS["learning_starts"]
+    exploration_noise: tuple[float, float] = EXPLORATION_NOISE
+    eval_every: int = 5000  # env steps between deterministic validation runs (0: none)
+    eval_episodes: int = 10
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise ValueError(f"mode must be RPL or VL, got {self.mode!r}")
         if self.total_steps < 1:
             raise ValueError("total_steps must be positive")
+        if len(self.exploration_noise) != 2 or not all(0 <= s < 2 for s in self.exploration_noise):
+            raise ValueError(f"exploration_noise must be two sigmas in [0, 2), got {self.exploration_noise}")
+        if self.eval_every < 0 or self.eval_episodes < 1:
+            raise ValueError("eval_every must be >= 0 and eval_episodes >= 1")
+        self.exploration_noise = tuple(float(s) for s in self.exploration_noise)
+
+
+def rmp_settings(config) -> dict:
+    """The RMP space's gains and action scale a policy was trained with (the controller must run
+    the same at deployment: :func:`policy_node.obstacle.runtime.deployment_requirements`)."""
+    return {name: float(getattr(config, name)) for name in RMP_SETTINGS}
 
 
 def make_env(config: ObstacleTrainConfig, seed: int):
@@ -67,12 +93,16 @@ def make_env(config: ObstacleTrainConfig, seed: int):
                             encoder_weights=config.encoder_weights)
 
 
-def _callbacks(out_dir: Path, config: ObstacleTrainConfig, noise):
+def _callbacks(out_dir: Path, config: ObstacleTrainConfig, noise, validation_env):
     from stable_baselines3.common.callbacks import BaseCallback
     from tqdm import tqdm
 
+    from policy_node.obstacle.evaluation import run_episodes
+
     class EpisodeLog(BaseCallback):
-        """A CSV row per training episode, the exploration-noise schedule and a tqdm bar."""
+        """A CSV row per training episode, the exploration-noise schedule, a tqdm bar, and every
+        ``eval_every`` steps a deterministic validation run (``evaluations.csv``) that keeps the
+        best policy so far (success rate, then return) as ``best_model.zip``."""
 
         def _on_training_start(self) -> None:
             self._file = open(out_dir / "episodes.csv", "w", newline="")
@@ -83,10 +113,28 @@ def _callbacks(out_dir: Path, config: ObstacleTrainConfig, noise):
                              file=sys.stderr, mininterval=10.0, dynamic_ncols=True)
             self._ret, self._len, self._terms = 0.0, 0, dict.fromkeys(TERMS, 0.0)
             self._recent: list[int] = []
+            self.best: dict | None = None
+            self._eval_file = open(out_dir / "evaluations.csv", "w", newline="")
+            self._eval_csv = csv.writer(self._eval_file)
+            self._eval_csv.writerow(["timesteps", "success_rate", "collision_rate", "near_goal_rate", "mean_return"])
+
+        def _validate(self) -> None:
+            result = run_episodes(validation_env, lambda obs: self.model.predict(obs, deterministic=True)[0],
+                                  config.eval_episodes, seed0=VALIDATION_SEED0)
+            row = {"timesteps": int(self.num_timesteps), **{k: result[k] for k in
+                   ("success_rate", "collision_rate", "near_goal_rate", "mean_return")}}
+            self._eval_csv.writerow([row["timesteps"], f"{row['success_rate']:.1f}", f"{row['collision_rate']:.1f}",
+                                     f"{row['near_goal_rate']:.1f}", f"{row['mean_return']:.3f}"])
+            self._eval_file.flush()
+            key = (row["success_rate"], row["mean_return"])
+            if self.best is None or key > (self.best["success_rate"], self.best["mean_return"]):
+                self.best = row
+                self.model.save(out_dir / "best_model.zip", exclude=["replay_buffer"])
 
         def _on_step(self) -> bool:
             frac = min(1.0, self.num_timesteps / config.total_steps)
-            noise._sigma[:] = EXPLORATION_NOISE[0] + (EXPLORATION_NOISE[1] - EXPLORATION_NOISE[0]) * frac
+            start, end = config.exploration_noise
+            noise._sigma[:] = start + (end - start) * frac
             self._bar.update(1)
             info, reward = self.locals["infos"][0], float(self.locals["rewards"][0])
             self._ret += reward
@@ -102,10 +150,13 @@ def _callbacks(out_dir: Path, config: ObstacleTrainConfig, noise):
                 self._recent = (self._recent + [success])[-20:]
                 self._bar.set_postfix(ret=f"{self._ret:.1f}", succ20=f"{np.mean(self._recent):.2f}")
                 self._ret, self._len, self._terms = 0.0, 0, dict.fromkeys(TERMS, 0.0)
+            if config.eval_every and self.num_timesteps % config.eval_every == 0:
+                self._validate()
             return True
 
         def _on_training_end(self) -> None:
             self._file.close()
+            self._eval_file.close()
             self._bar.close()
 
     return EpisodeLog()
@@ -123,7 +174,8 @@ def train(config: ObstacleTrainConfig, out_dir: Path, command: str = "") -> Path
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     env = make_env(config, config.seed)
-    noise = NormalActionNoise(np.zeros(7), np.full(7, EXPLORATION_NOISE[0]))
+    validation_env = make_env(config, config.seed + 1) if config.eval_every else None
+    noise = NormalActionNoise(np.zeros(7), np.full(7, config.exploration_noise[0]))
     model = PERTD3("MlpPolicy", env, seed=config.seed, verbose=0, device="cpu", action_noise=noise,
                    policy_kwargs=POLICY_KWARGS, replay_buffer_class=PrioritizedReplayBuffer,
                    replay_buffer_kwargs={"alpha": PER["alpha"], "beta0": PER["beta0"]},
@@ -131,7 +183,8 @@ def train(config: ObstacleTrainConfig, out_dir: Path, command: str = "") -> Path
                    **dict(TD3_HYPERPARAMETERS, learning_starts=config.learning_starts))
     model.set_logger(configure(str(out_dir), ["csv"]))
     start = time.time()
-    model.learn(total_timesteps=config.total_steps, callback=_callbacks(out_dir, config, noise))
+    callback = _callbacks(out_dir, config, noise, validation_env)
+    model.learn(total_timesteps=config.total_steps, callback=callback)
     wall = time.time() - start
     path = out_dir / "model.zip"
     model.save(path, exclude=["replay_buffer"])
@@ -140,12 +193,16 @@ def train(config: ObstacleTrainConfig, out_dir: Path, command: str = "") -> Path
         "env": {"id": "PandaObstacle-v0", "observation_dim": env.obs_dim, "latent_dim": env.latent_dim,
                 "policy_hz": env.policy_hz, "control_hz": env.control_hz, "max_episode_steps": env.max_episode_steps,
                 "hold_steps": env.hold_steps, "goal_radius": env.goal_radius},
+        "controller": rmp_settings(env.controller.config),
         "encoder": env.encoder_info, "td3": TD3_HYPERPARAMETERS, "policy_kwargs": POLICY_KWARGS,
-        "exploration_noise": EXPLORATION_NOISE, "prioritized_replay": PER,
+        "exploration_noise": list(config.exploration_noise), "prioritized_replay": PER,
+        "best_validation": callback.best,
         "wall_time_s": round(wall, 1), "steps_per_s": round(model.num_timesteps / wall, 2), "command": command,
     }
     (out_dir / "train.json").write_text(json.dumps(record, indent=2) + "\n")
     env.close()
+    if validation_env is not None:
+        validation_env.close()
     return path
 
 

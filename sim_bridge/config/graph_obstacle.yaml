@@ -1,6 +1,7 @@
 # The obstacle graph (./run.sh graph --profile obstacle), thesis chapter 7: the camera image is
 # encoded by the beta-VAE, the TD3 policy acts in the RMP space, the controller runs RMPflow with
-# the goal attractor (residual learning) at 1 kHz. The launcher sets the controller's rmp_baseline
+# the goal attractor (residual learning) at 1 kHz. The launcher sets the controller's rmp_baseline,
+# the RMP gains and action scale
 # and the encoder's weights_path from the policy's manifest.json (the encoder it was trained with).
 sim_bridge:
   ros__parameters:
