@@ -43,6 +43,17 @@ def test_prioritized_replay_samples_in_proportion_to_priority():
     assert buf.max_priority == pytest.approx(3.0)
 
 
+def test_the_actor_starts_at_zero_action(tmp_path):
+    """Before any update the policy outputs a = 0 for any observation: RPL starts as the baseline."""
+    from policy_node.obstacle.per_td3 import PERTD3
+    from policy_node.obstacle.training import ObstacleTrainConfig, train
+    path = train(ObstacleTrainConfig(mode="RPL", total_steps=20, learning_starts=100, encoder_weights="fresh",
+                                     eval_every=0), tmp_path)
+    model = PERTD3.load(path, device="cpu")
+    obs = np.random.default_rng(0).normal(size=(5, model.observation_space.shape[0])).astype(np.float32)
+    assert np.array_equal(model.predict(obs, deterministic=True)[0], np.zeros((5, 7)))
+
+
 def test_bad_training_settings_are_rejected():
     from policy_node.obstacle.training import ObstacleTrainConfig
     for bad in ({"exploration_noise": (0.5,)}, {"exploration_noise": (-0.1, 0.1)}, {"eval_every": -1},

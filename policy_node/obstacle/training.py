@@ -3,7 +3,8 @@
 Algorithm: Stable-Baselines3 TD3 with prioritized replay (:mod:`policy_node.obstacle.per_td3`).
 Networks: MLPs with two hidden layers, actor 100-100 (Table B.2.2.2), critic 256-256 (the
 thesis's 500-500 costs ~4x the update time on this shared CPU), ReLU hidden units in both
-(SB3 shares one activation; the thesis's actor uses tanh), tanh actor output.
+(SB3 shares one activation; the thesis's actor uses tanh), tanh actor output whose last layer
+starts at zero (the policy starts as a = 0: the baseline in RPL).
 Table B.1: policy noise 0.2, memory 300000, batch 64, learning rate 1e-3; max episode steps: see the env (300 here).
 Other TD3 settings are SB3's defaults (gamma 0.99, tau 0.005, policy delay 2, noise clip 0.5),
 one gradient step per environment step after 1000 warm-up steps. Exploration: Gaussian, sigma
@@ -85,6 +86,18 @@ def rmp_settings(config) -> dict:
     """The RMP space's gains and action scale a policy was trained with (the controller must run
     the same at deployment: :func:`policy_node.obstacle.runtime.deployment_requirements`)."""
     return {name: float(getattr(config, name)) for name in RMP_SETTINGS}
+
+
+def zero_output_layer(model) -> None:
+    """Start the actor at a = 0 everywhere: the RMP baseline itself in RPL (as residual policy
+    learning does, Silver et al. 2018), at rest in VL. Its last layer still learns (its gradient
+    is the hidden activations), the layers below once it is non-zero."""
+    import torch
+    with torch.no_grad():
+        for actor in (model.actor, model.actor_target):
+            last = [m for m in actor.mu if isinstance(m, torch.nn.Linear)][-1]
+            last.weight.zero_()
+            last.bias.zero_()
 
 
 def make_env(config: ObstacleTrainConfig, seed: int):
@@ -181,6 +194,7 @@ def train(config: ObstacleTrainConfig, out_dir: Path, command: str = "") -> Path
                    replay_buffer_kwargs={"alpha": PER["alpha"], "beta0": PER["beta0"]},
                    beta0=PER["beta0"], beta_steps=config.total_steps,
                    **dict(TD3_HYPERPARAMETERS, learning_starts=config.learning_starts))
+    zero_output_layer(model)
     model.set_logger(configure(str(out_dir), ["csv"]))
     start = time.time()
     callback = _callbacks(out_dir, config, noise, validation_env)
