@@ -72,6 +72,7 @@ def test_short_td3_run_writes_model_episodes_and_manifest(tmp_path):
     assert record["steps"] == 150 and record["baseline"] is False
     assert record["encoder"]["weights"].startswith("fresh")
     assert record["exploration_noise"] == [0.2, 0.1] and record["controller"]["rmp_action_scale"] == 0.5
+    assert record["exploration"].startswith("HeldRandomActionNoise(") and "start_prob=0.5" in record["exploration"]
     # Deterministic validation at 75 and 150 steps; the better one is kept as best_model.zip.
     rows = (tmp_path / "evaluations.csv").read_text().splitlines()
     assert rows[0].startswith("timesteps,success_rate") and [r.split(",")[0] for r in rows[1:]] == ["75", "150"]
@@ -112,3 +113,24 @@ def test_ship_copies_the_policy_its_encoder_and_its_evaluation(tmp_path):
     controller = deployment_requirements(shipped)["controller"]
     assert controller["rmp_baseline"] is False
     assert controller["rmp_reactive_gain"] == record["controller"]["rmp_reactive_gain"] == 100.0
+
+
+def test_held_random_actions_last_their_duration_and_restart_with_episodes():
+    from policy_node.obstacle.exploration import HeldRandomActionNoise
+    noise = HeldRandomActionNoise(7, sigma=0.0, start_prob=1.0, step_prob=0.0, steps=(5, 5), seed=0)
+    first = [noise() for _ in range(8)]
+    assert all(np.array_equal(first[0], a) for a in first[:5]) and np.all(np.abs(first[0]) <= 1)
+    assert np.any(first[0] != 0) and all(np.array_equal(a, np.zeros(7)) for a in first[5:])
+    noise.reset()  # a new episode starts with a new held action
+    again = noise()
+    assert np.any(again != 0) and not np.array_equal(again, first[0])
+    # Gaussian part alone: zero-mean, sigma as set (the training callback anneals it).
+    gaussian = HeldRandomActionNoise(7, sigma=0.2, start_prob=0.0, step_prob=0.0, seed=1)
+    samples = np.array([gaussian() for _ in range(4000)])
+    assert abs(samples.mean()) < 0.01 and samples.std() == pytest.approx(0.2, rel=0.05)
+    # Mid-episode starts at step_prob per step.
+    rare = HeldRandomActionNoise(7, sigma=0.0, start_prob=0.0, step_prob=0.05, steps=(1, 1), seed=2)
+    starts = np.mean([np.any(rare() != 0) for _ in range(4000)])
+    assert starts == pytest.approx(0.05, abs=0.015)
+    with pytest.raises(ValueError):
+        HeldRandomActionNoise(7, sigma=0.1, steps=(10, 5))

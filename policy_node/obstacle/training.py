@@ -9,7 +9,8 @@ Table B.1: policy noise 0.2, memory 300000, batch 64, learning rate 1e-3; max ep
 Other TD3 settings are SB3's defaults (gamma 0.99, tau 0.005, policy delay 2, noise clip 0.5),
 one gradient step per environment step after 1000 warm-up steps. Exploration: Gaussian, sigma
 0.2 -> 0.1 linear over the run (Table B.1's 0.5 -> 0.3 is ``--noise 0.5 0.3``; see
-EXPLORATION_NOISE for why not the default).
+EXPLORATION_NOISE for why not the default), plus random actions held for 15-60 steps
+(:mod:`policy_node.obstacle.exploration`; ``--gaussian-only`` leaves them out).
 
 Outputs under ``out_dir``: ``model.zip``, ``episodes.csv`` (every training episode: env steps,
 return, length, success, collision, final distance, the four reward terms), ``train.json``
@@ -49,6 +50,8 @@ POLICY_KWARGS = {"net_arch": {"pi": [100, 100], "qf": [256, 256]}}
 # critic sees succeeds. TABLE_B1_NOISE stays selectable (--noise 0.5 0.3).
 EXPLORATION_NOISE = (0.2, 0.1)
 TABLE_B1_NOISE = (0.5, 0.3)
+# Temporally extended random actions added to the Gaussian noise (policy_node.obstacle.exploration).
+HELD_ACTIONS = {"start_prob": 0.5, "step_prob": 0.01, "steps": (15, 60)}
 VALIDATION_SEED0 = 2_000_000  # deterministic checks during training; held-out evaluation uses 1_000_000+
 PER = {"alpha": 0.6, "beta0": 0.4}
 MODES = {"RPL": True, "VL": False}  # mode -> the RMP goal attractor (baseline) on
@@ -69,6 +72,7 @@ class ObstacleTrainConfig:
     exploration_noise: tuple[float, float] = EXPLORATION_NOISE
     eval_every: int = 5000  # env steps between deterministic validation runs (0: none)
     eval_episodes: int = 10
+    held_actions: bool = True  # False: Gaussian noise only (Table B.1)
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -147,7 +151,7 @@ def _callbacks(out_dir: Path, config: ObstacleTrainConfig, noise, validation_env
         def _on_step(self) -> bool:
             frac = min(1.0, self.num_timesteps / config.total_steps)
             start, end = config.exploration_noise
-            noise._sigma[:] = start + (end - start) * frac
+            noise.sigma = start + (end - start) * frac
             self._bar.update(1)
             info, reward = self.locals["infos"][0], float(self.locals["rewards"][0])
             self._ret += reward
@@ -179,8 +183,8 @@ def train(config: ObstacleTrainConfig, out_dir: Path, command: str = "") -> Path
     """Train one policy; returns the path of ``model.zip``."""
     import torch
     from stable_baselines3.common.logger import configure
-    from stable_baselines3.common.noise import NormalActionNoise
 
+    from policy_node.obstacle.exploration import HeldRandomActionNoise
     from policy_node.obstacle.per_td3 import PERTD3, PrioritizedReplayBuffer
 
     torch.set_num_threads(config.threads)
@@ -188,7 +192,8 @@ def train(config: ObstacleTrainConfig, out_dir: Path, command: str = "") -> Path
     out_dir.mkdir(parents=True, exist_ok=True)
     env = make_env(config, config.seed)
     validation_env = make_env(config, config.seed + 1) if config.eval_every else None
-    noise = NormalActionNoise(np.zeros(7), np.full(7, config.exploration_noise[0]))
+    held = HELD_ACTIONS if config.held_actions else {"start_prob": 0.0, "step_prob": 0.0}
+    noise = HeldRandomActionNoise(7, config.exploration_noise[0], seed=config.seed, **held)
     model = PERTD3("MlpPolicy", env, seed=config.seed, verbose=0, device="cpu", action_noise=noise,
                    policy_kwargs=POLICY_KWARGS, replay_buffer_class=PrioritizedReplayBuffer,
                    replay_buffer_kwargs={"alpha": PER["alpha"], "beta0": PER["beta0"]},
@@ -209,7 +214,8 @@ def train(config: ObstacleTrainConfig, out_dir: Path, command: str = "") -> Path
                 "hold_steps": env.hold_steps, "goal_radius": env.goal_radius},
         "controller": rmp_settings(env.controller.config),
         "encoder": env.encoder_info, "td3": TD3_HYPERPARAMETERS, "policy_kwargs": POLICY_KWARGS,
-        "exploration_noise": list(config.exploration_noise), "prioritized_replay": PER,
+        "exploration_noise": list(config.exploration_noise), "exploration": repr(noise),
+        "prioritized_replay": PER,
         "best_validation": callback.best,
         "wall_time_s": round(wall, 1), "steps_per_s": round(model.num_timesteps / wall, 2), "command": command,
     }

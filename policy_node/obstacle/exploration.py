@@ -1,0 +1,52 @@
+"""Exploration noise of the obstacle training: Gaussian plus temporally extended random actions.
+
+Table B.1's Gaussian noise is white: independent every 60 Hz step, it averages out within the
+0.3-0.7 s before the baseline meets the obstacle, and the detours that pass one are sustained
+displacements. Measured on 60 episodes of the RMP baseline with no policy: white noise (sigma
+0.2) or Ornstein-Uhlenbeck noise (sigma 0.3, 0.6) reached the goal in none, while a uniform
+random action held for the first 20-45 steps and then released reached it in 5-8 %.
+So, as in temporally extended epsilon-greedy (Dabney et al. 2021, "ez-greedy"), an episode
+starts with probability ``start_prob`` with a random offset u ~ U(-1, 1)^7 held for n ~ U{n_min..n_max}
+steps, and any later step starts one with probability ``step_prob``; the Gaussian part
+(sigma scheduled by the training callback) is added throughout. The action is clipped to
+[-1, 1] by the algorithm.
+"""
+from __future__ import annotations
+
+import numpy as np
+from stable_baselines3.common.noise import ActionNoise
+
+
+class HeldRandomActionNoise(ActionNoise):
+    def __init__(self, dim: int, sigma: float, start_prob: float = 0.5, step_prob: float = 0.01,
+                 steps: tuple[int, int] = (15, 60), seed: int | None = None) -> None:
+        super().__init__()
+        if not (0 <= start_prob <= 1 and 0 <= step_prob <= 1 and 1 <= steps[0] <= steps[1] and sigma >= 0):
+            raise ValueError(f"bad held-action noise settings: start_prob {start_prob}, step_prob {step_prob}, "
+                             f"steps {steps}, sigma {sigma}")
+        self.dim, self.sigma = int(dim), float(sigma)
+        self.start_prob, self.step_prob, self.steps = float(start_prob), float(step_prob), (int(steps[0]), int(steps[1]))
+        self.rng = np.random.default_rng(seed)
+        self.offset = np.zeros(self.dim)
+        self.left = 0  # steps the current offset still lasts
+        self._episode_start = True
+
+    def _maybe_start(self, prob: float) -> None:
+        if self.left == 0 and self.rng.uniform() < prob:
+            self.offset = self.rng.uniform(-1.0, 1.0, self.dim)
+            self.left = int(self.rng.integers(self.steps[0], self.steps[1] + 1))
+
+    def __call__(self) -> np.ndarray:
+        self._maybe_start(self.start_prob if self._episode_start else self.step_prob)
+        self._episode_start = False
+        held = self.offset if self.left > 0 else np.zeros(self.dim)
+        self.left = max(0, self.left - 1)
+        return (held + self.sigma * self.rng.normal(size=self.dim)).astype(np.float32)
+
+    def reset(self) -> None:
+        self.left = 0
+        self._episode_start = True
+
+    def __repr__(self) -> str:
+        return (f"HeldRandomActionNoise(sigma={self.sigma}, start_prob={self.start_prob}, "
+                f"step_prob={self.step_prob}, steps={self.steps})")
