@@ -82,6 +82,9 @@ def test_short_td3_run_writes_model_episodes_and_manifest(tmp_path):
     from policy_node.obstacle.per_td3 import PERTD3
     model = PERTD3.load(path, device="cpu")
     assert model.actor.mu[0].out_features == 100  # two hidden layers of 100
+    # The actor learns at a tenth of the critic's rate.
+    assert model.actor.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)
+    assert model.critic.optimizer.param_groups[0]["lr"] == pytest.approx(1e-3)
 
 
 def test_ship_copies_the_policy_its_encoder_and_its_evaluation(tmp_path):

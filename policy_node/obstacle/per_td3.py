@@ -6,7 +6,8 @@ largest priority so far), and the critic loss is weighted by the importance weig
 (N P(i))^-beta / max_j (N P(j))^-beta, beta annealed from beta0 to 1 over training.
 Sampling is a cumulative sum and a binary search, O(N) per batch; cheap at the buffer sizes
 reached here. Only a single (non-vectorised) environment is supported. The TD error of a
-transition is the mean over the twin critics of |Q_i - target|.
+transition is the mean over the twin critics of |Q_i - target|. ``actor_learning_rate`` lets the
+actor learn slower than the critic, as DDPG does (1e-4 against 1e-3).
 """
 from __future__ import annotations
 
@@ -54,13 +55,20 @@ class PrioritizedReplayBuffer(ReplayBuffer):
 class PERTD3(TD3):
     """SB3's TD3 whose critic loss is importance-weighted and which updates the priorities."""
 
-    def __init__(self, *args, beta0: float = 0.4, beta_steps: int = 100_000, **kwargs) -> None:
+    def __init__(self, *args, beta0: float = 0.4, beta_steps: int = 100_000,
+                 actor_learning_rate: float | None = None, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         self.beta0, self.beta_steps = float(beta0), int(beta_steps)
+        # None: the critic's learning rate (SB3's TD3); else a constant actor rate (DDPG's 1e-4 / 1e-3).
+        self.actor_learning_rate = actor_learning_rate
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         self.policy.set_training_mode(True)
-        self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
+        actor_lr = getattr(self, "actor_learning_rate", None)  # absent in models saved before it existed
+        self._update_learning_rate([self.critic.optimizer] if actor_lr else [self.actor.optimizer, self.critic.optimizer])
+        if actor_lr:
+            for group in self.actor.optimizer.param_groups:
+                group["lr"] = actor_lr
         buffer: PrioritizedReplayBuffer = self.replay_buffer  # type: ignore[assignment]
         buffer.beta = min(1.0, self.beta0 + (1.0 - self.beta0) * self.num_timesteps / max(1, self.beta_steps))
         actor_losses, critic_losses = [], []

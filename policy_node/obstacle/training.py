@@ -5,7 +5,8 @@ Networks: MLPs with two hidden layers, actor 100-100 (Table B.2.2.2), critic 256
 thesis's 500-500 costs ~4x the update time on this shared CPU), ReLU hidden units in both
 (SB3 shares one activation; the thesis's actor uses tanh), tanh actor output whose last layer
 starts at zero (the policy starts as a = 0: the baseline in RPL).
-Table B.1: policy noise 0.2, memory 300000, batch 64, learning rate 1e-3; max episode steps: see the env (300 here).
+Table B.1: policy noise 0.2, memory 300000, batch 64, learning rate 1e-3 (the critic's; the
+actor's is 1e-4, see ACTOR_LEARNING_RATE); max episode steps: see the env (300 here).
 Other TD3 settings are SB3's defaults (gamma 0.99, tau 0.005, policy delay 2, noise clip 0.5),
 one gradient step per environment step after 1000 warm-up steps. Exploration: Gaussian, sigma
 0.2 -> 0.1 linear over the run (Table B.1's 0.5 -> 0.3 is ``--noise 0.5 0.3``; see
@@ -42,6 +43,10 @@ TD3_HYPERPARAMETERS = {
     "target_policy_noise": 0.2,
     "target_noise_clip": 0.5,
 }
+# The actor learns at a tenth of the critic's rate (DDPG's 1e-4 / 1e-3; Table B.1 gives one rate,
+# 1e-3): at 1e-3 both RPL and VL actors saturated within 40 k steps, +-1 on every joint from the
+# first step, and drove the TCP away from the goal in every validation episode.
+ACTOR_LEARNING_RATE = 1e-4
 POLICY_KWARGS = {"net_arch": {"pi": [100, 100], "qf": [256, 256]}}
 # Gaussian exploration noise, sigma at the start and at the end of training. Table B.1 gives
 # 0.5 -> 0.3; in this RMP space (0.5 rad of reactive displacement per unit action, stiffness
@@ -197,7 +202,7 @@ def train(config: ObstacleTrainConfig, out_dir: Path, command: str = "") -> Path
     model = PERTD3("MlpPolicy", env, seed=config.seed, verbose=0, device="cpu", action_noise=noise,
                    policy_kwargs=POLICY_KWARGS, replay_buffer_class=PrioritizedReplayBuffer,
                    replay_buffer_kwargs={"alpha": PER["alpha"], "beta0": PER["beta0"]},
-                   beta0=PER["beta0"], beta_steps=config.total_steps,
+                   beta0=PER["beta0"], beta_steps=config.total_steps, actor_learning_rate=ACTOR_LEARNING_RATE,
                    **dict(TD3_HYPERPARAMETERS, learning_starts=config.learning_starts))
     zero_output_layer(model)
     model.set_logger(configure(str(out_dir), ["csv"]))
@@ -213,7 +218,8 @@ def train(config: ObstacleTrainConfig, out_dir: Path, command: str = "") -> Path
                 "policy_hz": env.policy_hz, "control_hz": env.control_hz, "max_episode_steps": env.max_episode_steps,
                 "hold_steps": env.hold_steps, "goal_radius": env.goal_radius},
         "controller": rmp_settings(env.controller.config),
-        "encoder": env.encoder_info, "td3": TD3_HYPERPARAMETERS, "policy_kwargs": POLICY_KWARGS,
+        "encoder": env.encoder_info,
+        "td3": dict(TD3_HYPERPARAMETERS, actor_learning_rate=ACTOR_LEARNING_RATE), "policy_kwargs": POLICY_KWARGS,
         "exploration_noise": list(config.exploration_noise), "exploration": repr(noise),
         "prioritized_replay": PER,
         "best_validation": callback.best,
