@@ -82,6 +82,11 @@ def test_short_td3_run_writes_model_episodes_and_manifest(tmp_path):
     from policy_node.obstacle.per_td3 import PERTD3
     model = PERTD3.load(path, device="cpu")
     assert model.actor.mu[0].out_features == 100  # two hidden layers of 100
+    # The report: curves (training and validation) and the table.
+    from policy_node.obstacle.report import write_report
+    png, table, summary = write_report([tmp_path], tmp_path / "report")
+    assert png.stat().st_size > 0 and f"| {tmp_path.name} | VL | 150 |" in table.read_text()
+    assert json.loads(summary.read_text())["training"][0]["steps"] == 150
     # The actor learns at a tenth of the critic's rate.
     assert model.actor.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)
     assert model.critic.optimizer.param_groups[0]["lr"] == pytest.approx(1e-3)

@@ -31,16 +31,23 @@ def write_report(runs: list[Path], out: Path, eval_json: Path | None = None) -> 
         record = json.loads((Path(run) / "train.json").read_text())
         label = f"{record['config']['mode']} seed {record['config']['seed']}"
         ax_r.plot(ep["timesteps"], running_mean(ep["return"]), label=label)
-        ax_s.plot(ep["timesteps"], 100 * running_mean(ep["success"]), label=label)
+        line, = ax_s.plot(ep["timesteps"], 100 * running_mean(ep["success"]), label=f"{label}, training")
+        validation = Path(run) / "evaluations.csv"
+        if validation.is_file():
+            val = np.genfromtxt(validation, delimiter=",", names=True, ndmin=1)
+            if val.size:
+                ax_s.plot(val["timesteps"], val["success_rate"], "o--", color=line.get_color(),
+                          label=f"{label}, validation (deterministic)")
         last = slice(-WINDOW, None)
+        mean = lambda x: float(np.mean(x)) if len(x) else float("nan")  # noqa: E731
         rows.append({"run": Path(run).name, "mode": record["config"]["mode"], "steps": record["steps"],
-                     "episodes": len(ep["return"]), "train_success_last20": 100 * float(np.mean(ep["success"][last])),
-                     "train_collision_last20": 100 * float(np.mean(ep["collision"][last])),
-                     "train_return_last20": float(np.mean(ep["return"][last])),
+                     "episodes": len(ep["return"]), "train_success_last20": 100 * mean(ep["success"][last]),
+                     "train_collision_last20": 100 * mean(ep["collision"][last]),
+                     "train_return_last20": mean(ep["return"][last]),
                      "wall_min": record["wall_time_s"] / 60})
     ax_s.set_ylim(-2, 100)
     for ax, title in ((ax_r, f"average episode return (running mean, {WINDOW} episodes)"),
-                      (ax_s, f"success rate % (running mean, {WINDOW} episodes)")):
+                      (ax_s, f"success rate % (training: running mean, {WINDOW} episodes)")):
         ax.set_xlabel("environment steps (60 Hz)")
         ax.set_title(title, fontsize=10)
         ax.grid(alpha=0.3)

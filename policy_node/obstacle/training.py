@@ -234,5 +234,6 @@ def train(config: ObstacleTrainConfig, out_dir: Path, command: str = "") -> Path
 
 def read_episodes(out_dir: Path) -> dict[str, np.ndarray]:
     with open(Path(out_dir) / "episodes.csv") as f:
-        rows = list(csv.DictReader(f))
-    return {k: np.array([float(r[k]) for r in rows]) for k in (rows[0].keys() if rows else ())}
+        reader = csv.DictReader(f)
+        rows = list(reader)
+    return {k: np.array([float(r[k]) for r in rows]) for k in reader.fieldnames or ()}
