@@ -44,11 +44,12 @@ def test_prioritized_replay_samples_in_proportion_to_priority():
 
 
 def test_the_actor_starts_at_zero_action(tmp_path):
-    """Before any update the policy outputs a = 0 for any observation: RPL starts as the baseline."""
+    """The policy outputs a = 0 for any observation until the actor starts learning (critic
+    burn-in): RPL starts as the baseline. Here the critic learns from step 100, the actor not."""
     from policy_node.obstacle.per_td3 import PERTD3
     from policy_node.obstacle.training import ObstacleTrainConfig, train
-    path = train(ObstacleTrainConfig(mode="RPL", total_steps=20, learning_starts=100, encoder_weights="fresh",
-                                     eval_every=0), tmp_path)
+    path = train(ObstacleTrainConfig(mode="RPL", total_steps=150, learning_starts=100, encoder_weights="fresh",
+                                     eval_every=0, actor_starts=10_000), tmp_path)
     model = PERTD3.load(path, device="cpu")
     obs = np.random.default_rng(0).normal(size=(5, model.observation_space.shape[0])).astype(np.float32)
     assert np.array_equal(model.predict(obs, deterministic=True)[0], np.zeros((5, 7)))
@@ -57,7 +58,7 @@ def test_the_actor_starts_at_zero_action(tmp_path):
 def test_bad_training_settings_are_rejected():
     from policy_node.obstacle.training import ObstacleTrainConfig
     for bad in ({"exploration_noise": (0.5,)}, {"exploration_noise": (-0.1, 0.1)}, {"eval_every": -1},
-                {"eval_episodes": 0}, {"mode": "XL"}, {"total_steps": 0}):
+                {"eval_episodes": 0}, {"actor_starts": -1}, {"mode": "XL"}, {"total_steps": 0}):
         with pytest.raises(ValueError):
             ObstacleTrainConfig(**bad)
 
@@ -65,7 +66,7 @@ def test_bad_training_settings_are_rejected():
 def test_short_td3_run_writes_model_episodes_and_manifest(tmp_path):
     from policy_node.obstacle.training import ObstacleTrainConfig, train
     config = ObstacleTrainConfig(mode="VL", total_steps=150, learning_starts=100, encoder_weights="fresh",
-                                 eval_every=75, eval_episodes=1)
+                                 eval_every=75, eval_episodes=1, actor_starts=0)
     path = train(config, tmp_path)
     assert path.is_file()
     record = json.loads((tmp_path / "train.json").read_text())
@@ -82,6 +83,7 @@ def test_short_td3_run_writes_model_episodes_and_manifest(tmp_path):
     from policy_node.obstacle.per_td3 import PERTD3
     model = PERTD3.load(path, device="cpu")
     assert model.actor.mu[0].out_features == 100  # two hidden layers of 100
+    assert np.any(model.actor.mu[-2].weight.detach().numpy() != 0)  # the actor learned (actor_starts=0)
     # The report: curves (training and validation) and the table.
     from policy_node.obstacle.report import write_report
     png, table, summary = write_report([tmp_path], tmp_path / "report")

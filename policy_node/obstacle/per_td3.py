@@ -7,7 +7,8 @@ largest priority so far), and the critic loss is weighted by the importance weig
 Sampling is a cumulative sum and a binary search, O(N) per batch; cheap at the buffer sizes
 reached here. Only a single (non-vectorised) environment is supported. The TD error of a
 transition is the mean over the twin critics of |Q_i - target|. ``actor_learning_rate`` lets the
-actor learn slower than the critic, as DDPG does (1e-4 against 1e-3).
+actor learn slower than the critic, as DDPG does (1e-4 against 1e-3); ``actor_starts`` holds the
+actor until the critic has burnt in (the target networks follow as usual).
 """
 from __future__ import annotations
 
@@ -56,11 +57,14 @@ class PERTD3(TD3):
     """SB3's TD3 whose critic loss is importance-weighted and which updates the priorities."""
 
     def __init__(self, *args, beta0: float = 0.4, beta_steps: int = 100_000,
-                 actor_learning_rate: float | None = None, **kwargs) -> None:
+                 actor_learning_rate: float | None = None, actor_starts: int = 0, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         self.beta0, self.beta_steps = float(beta0), int(beta_steps)
         # None: the critic's learning rate (SB3's TD3); else a constant actor rate (DDPG's 1e-4 / 1e-3).
         self.actor_learning_rate = actor_learning_rate
+        # Critic burn-in (residual policy learning, Silver et al. 2018): the actor stays as it
+        # started until this many env steps, while the critic learns the value of its behaviour.
+        self.actor_starts = int(actor_starts)
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         self.policy.set_training_mode(True)
@@ -93,11 +97,12 @@ class PERTD3(TD3):
                 td = th.cat([(q - target_q).abs() for q in current_q], dim=1).mean(dim=1)
             buffer.update_priorities(buffer.last_indices, td.cpu().numpy())
             if self._n_updates % self.policy_delay == 0:
-                actor_loss = -self.critic.q1_forward(data.observations, self.actor(data.observations)).mean()
-                actor_losses.append(actor_loss.item())
-                self.actor.optimizer.zero_grad()
-                actor_loss.backward()
-                self.actor.optimizer.step()
+                if self.num_timesteps >= getattr(self, "actor_starts", 0):
+                    actor_loss = -self.critic.q1_forward(data.observations, self.actor(data.observations)).mean()
+                    actor_losses.append(actor_loss.item())
+                    self.actor.optimizer.zero_grad()
+                    actor_loss.backward()
+                    self.actor.optimizer.step()
                 polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
                 polyak_update(self.actor.parameters(), self.actor_target.parameters(), self.tau)
                 polyak_update(self.critic_batch_norm_stats, self.critic_batch_norm_stats_target, 1.0)

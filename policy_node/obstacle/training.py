@@ -47,6 +47,10 @@ TD3_HYPERPARAMETERS = {
 # 1e-3): at 1e-3 both RPL and VL actors saturated within 40 k steps, +-1 on every joint from the
 # first step, and drove the TCP away from the goal in every validation episode.
 ACTOR_LEARNING_RATE = 1e-4
+# Critic burn-in (residual policy learning, Silver et al. 2018): the actor (a = 0 at the start)
+# is not updated for the first ACTOR_STARTS env steps. Without it, the RPL and VL actors were
+# at +-1 on most joints by 10 k steps (actor lr 1e-4) and drove the TCP away from the goal.
+ACTOR_STARTS = 20_000
 POLICY_KWARGS = {"net_arch": {"pi": [100, 100], "qf": [256, 256]}}
 # Gaussian exploration noise, sigma at the start and at the end of training. Table B.1 gives
 # 0.5 -> 0.3; in this RMP space (0.5 rad of reactive displacement per unit action, stiffness
@@ -78,6 +82,7 @@ class ObstacleTrainConfig:
     eval_every: int = 5000  # env steps between deterministic validation runs (0: none)
     eval_episodes: int = 10
     held_actions: bool = True  # False: Gaussian noise only (Table B.1)
+    actor_starts: int = ACTOR_STARTS
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -86,8 +91,8 @@ class ObstacleTrainConfig:
             raise ValueError("total_steps must be positive")
         if len(self.exploration_noise) != 2 or not all(0 <= s < 2 for s in self.exploration_noise):
             raise ValueError(f"exploration_noise must be two sigmas in [0, 2), got {self.exploration_noise}")
-        if self.eval_every < 0 or self.eval_episodes < 1:
-            raise ValueError("eval_every must be >= 0 and eval_episodes >= 1")
+        if self.eval_every < 0 or self.eval_episodes < 1 or self.actor_starts < 0:
+            raise ValueError("eval_every and actor_starts must be >= 0 and eval_episodes >= 1")
         self.exploration_noise = tuple(float(s) for s in self.exploration_noise)
 
 
@@ -203,6 +208,7 @@ def train(config: ObstacleTrainConfig, out_dir: Path, command: str = "") -> Path
                    policy_kwargs=POLICY_KWARGS, replay_buffer_class=PrioritizedReplayBuffer,
                    replay_buffer_kwargs={"alpha": PER["alpha"], "beta0": PER["beta0"]},
                    beta0=PER["beta0"], beta_steps=config.total_steps, actor_learning_rate=ACTOR_LEARNING_RATE,
+                   actor_starts=config.actor_starts,
                    **dict(TD3_HYPERPARAMETERS, learning_starts=config.learning_starts))
     zero_output_layer(model)
     model.set_logger(configure(str(out_dir), ["csv"]))
@@ -219,7 +225,7 @@ def train(config: ObstacleTrainConfig, out_dir: Path, command: str = "") -> Path
                 "hold_steps": env.hold_steps, "goal_radius": env.goal_radius},
         "controller": rmp_settings(env.controller.config),
         "encoder": env.encoder_info,
-        "td3": dict(TD3_HYPERPARAMETERS, actor_learning_rate=ACTOR_LEARNING_RATE), "policy_kwargs": POLICY_KWARGS,
+        "td3": dict(TD3_HYPERPARAMETERS, actor_learning_rate=ACTOR_LEARNING_RATE, actor_starts=config.actor_starts), "policy_kwargs": POLICY_KWARGS,
         "exploration_noise": list(config.exploration_noise), "exploration": repr(noise),
         "prioritized_replay": PER,
         "best_validation": callback.best,
