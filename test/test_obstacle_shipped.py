@@ -1,4 +1,4 @@
-"""The shipped RPL obstacle policy: its files match the manifest, and a held-out evaluation
+"""The shipped obstacle policies (RPL and VL): their files match the manifest, and a held-out evaluation
 episode replays to the return the manifest reports (same env, encoder and policy)."""
 import hashlib
 import json
@@ -7,23 +7,29 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-SHIPPED = Path(__file__).resolve().parents[1] / "policy_node" / "obstacle" / "policies" / "RPL"
+POLICIES = Path(__file__).resolve().parents[1] / "policy_node" / "obstacle" / "policies"
 
 
-def test_manifest_matches_the_shipped_files():
+@pytest.mark.parametrize("mode", ["RPL", "VL"])
+def test_manifest_matches_the_shipped_files(mode):
+    SHIPPED = POLICIES / mode
     man = json.loads((SHIPPED / "manifest.json").read_text())
     for key, name in (("policy_sha256", man["policy"]),):
         assert hashlib.sha256((SHIPPED / name).read_bytes()).hexdigest() == man[key]
     assert hashlib.sha256((SHIPPED / man["encoder"]["weights"]).read_bytes()).hexdigest() == man["encoder"]["sha256"]
-    assert man["mode"] == "RPL" and man["action_space"] == "RMP"
+    assert man["mode"] == mode and man["action_space"] == "RMP"
+    assert man["controller"]["rmp_reactive_gain"] > 0  # the RMP gains it was trained with
 
 
-def test_shipped_policy_replays_its_first_evaluation_episode():
+@pytest.mark.parametrize("mode", ["RPL", "VL"])
+def test_shipped_policy_replays_its_first_evaluation_episode(mode):
     from policy_node.obstacle.env import PandaObstacleEnv
     from policy_node.obstacle.evaluation import run_episodes
     from policy_node.obstacle.per_td3 import PERTD3
+    SHIPPED = POLICIES / mode
     man = json.loads((SHIPPED / "manifest.json").read_text())
-    env = PandaObstacleEnv(baseline=True, seed=0, encoder_weights=str(SHIPPED / man["encoder"]["weights"]))
+    env = PandaObstacleEnv(baseline=mode == "RPL", seed=0, encoder_weights=str(SHIPPED / man["encoder"]["weights"]),
+                           controller_config=man["controller"])
     assert env.obs_dim == man["env"]["observation_dim"]
     model = PERTD3.load(SHIPPED / man["policy"], device="cpu")
     result = run_episodes(env, lambda obs: model.predict(obs, deterministic=True)[0], 1)

@@ -20,7 +20,8 @@ from controller_node.action_spaces import RMP_SPACE
 from policy_node.obstacle.observation import obstacle_observation, observation_dim
 from policy_node.runtime import PolicyRuntime
 
-DEFAULT_POLICY = Path(__file__).resolve().parent / "policies" / "RPL" / "model.zip"
+# The shipped policy that reaches goals (VL: 80 % of held-out episodes; the shipped RPL: 0 %).
+DEFAULT_POLICY = Path(__file__).resolve().parent / "policies" / "VL" / "model.zip"
 
 
 @dataclass(frozen=True)
@@ -82,6 +83,7 @@ class ObstacleRuntime(PolicyRuntime):
         self.kinematics = PandaKinematics()
         self.q = self.qd = self.goal = None
         self.latent: np.ndarray | None = None
+
         self.t_joint = self.t_goal = self.t_latent = None
 
     @property

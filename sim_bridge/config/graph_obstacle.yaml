@@ -1,8 +1,8 @@
 # The obstacle graph (./run.sh graph --profile obstacle), thesis chapter 7: the camera image is
 # encoded by the beta-VAE, the TD3 policy acts in the RMP space, the controller runs RMPflow with
-# the goal attractor (residual learning) at 1 kHz. The launcher sets the controller's rmp_baseline,
-# the RMP gains and action scale
-# and the encoder's weights_path from the policy's manifest.json (the encoder it was trained with).
+# the goal attractor on (residual learning, RPL) or off (vanilla learning, VL) at 1 kHz. The launcher
+# sets the controller's rmp_baseline, RMP gains and action scale and the encoder's weights_path from
+# the policy's manifest.json (as it was trained; the encoder it was trained with).
 sim_bridge:
   ros__parameters:
     task: obstacle
@@ -34,7 +34,7 @@ vae_encoder:
     num_threads: 1
 policy:
   ros__parameters:
-    policy_path: ""           # "" = the shipped RPL policy (policy_node/obstacle/policies/RPL)
+    policy_path: ""           # "" = the shipped VL policy (policy_node/obstacle/policies/VL; RPL: .../RPL/model.zip)
     task: obstacle
     action_space: RMP
     rate_hz: 60.0
