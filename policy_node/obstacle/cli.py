@@ -23,7 +23,7 @@ def train_main(argv: list[str] | None = None) -> int:
                    help="exploration sigma at the start and the end (default 0.2 0.1; Table B.1: 0.5 0.3)")
     p.add_argument("--gaussian-only", action="store_true",
                    help="Gaussian exploration only, without temporally extended random actions")
-    p.add_argument("--eval-every", type=int, default=5000, help="env steps between validation runs (0: none)")
+    p.add_argument("--eval-every", type=int, default=10_000, help="env steps between validation runs (0: none)")
     p.add_argument("--eval-episodes", type=int, default=10)
     args = p.parse_args(argv)
     from policy_node.obstacle.training import EXPLORATION_NOISE, ObstacleTrainConfig, train

@@ -45,7 +45,7 @@ TD3_HYPERPARAMETERS = {
 }
 # The actor learns at a tenth of the critic's rate (DDPG's 1e-4 / 1e-3; Table B.1 gives one rate,
 # 1e-3): at 1e-3 both RPL and VL actors saturated within 40 k steps, +-1 on every joint from the
-# first step, and drove the TCP away from the goal in every validation episode.
+# first step, and drove the TCP away from the goal in the validation episodes looked at.
 ACTOR_LEARNING_RATE = 1e-4
 # Critic burn-in (residual policy learning, Silver et al. 2018): the actor (a = 0 at the start)
 # is not updated for the first ACTOR_STARTS env steps. Without it, the RPL and VL actors were
@@ -79,7 +79,7 @@ class ObstacleTrainConfig:
     threads: int = 1
     learning_starts: int = TD3_HYPERPARAMETERS["learning_starts"]
     exploration_noise: tuple[float, float] = EXPLORATION_NOISE
-    eval_every: int = 5000  # env steps between deterministic validation runs (0: none)
+    eval_every: int = 10_000  # env steps between deterministic validation runs (0: none)
     eval_episodes: int = 10
     held_actions: bool = True  # False: Gaussian noise only (Table B.1)
     actor_starts: int = ACTOR_STARTS
