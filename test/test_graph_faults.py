@@ -111,6 +111,9 @@ def test_malformed_messages_are_rejected_counted_and_every_node_keeps_running(tm
             goal_pub = _publisher(observer, topics.GOAL)
             wait_until(lambda: action_pub.get_subscription_count() > 0
                        and torque_pub.get_subscription_count() > 0, timeout=10)
+            # Both counters' baselines: the status streams may start after the tracker's.
+            assert observer.wait_for(topics.CONTROLLER_STATE, 1, timeout=30), "no controller state"
+            assert observer.wait_for(topics.BRIDGE_STATUS, 1, timeout=30), "no bridge status"
             rejected0 = _last(observer, topics.CONTROLLER_STATE).rejected_actions
             sim_rejected0 = _last(observer, topics.BRIDGE_STATUS).commands_rejected
             bad_actions = [("JV", [math.nan] * 7), ("JV", [0.0] * 3), ("CV", [0.0] * 3)]
