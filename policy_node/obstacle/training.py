@@ -56,9 +56,8 @@ POLICY_KWARGS = {"net_arch": {"pi": [100, 100], "qf": [256, 256]}}
 # 0.5 -> 0.3; in this RMP space (0.5 rad of reactive displacement per unit action, stiffness
 # 100 s^-2) white noise of sigma 0.5 alone turns a scripted detour that succeeds on 19 of 20
 # episodes into 0 of 20 (85 % collisions; sigma 0.2: 65 %, 0.1: 90 % success), so nothing the
-# critic sees succeeds. TABLE_B1_NOISE stays selectable (--noise 0.5 0.3).
+# critic sees succeeds. Table B.1's stays selectable (--noise 0.5 0.3).
 EXPLORATION_NOISE = (0.2, 0.1)
-TABLE_B1_NOISE = (0.5, 0.3)
 # Temporally extended random actions added to the Gaussian noise (policy_node.obstacle.exploration).
 HELD_ACTIONS = {"start_prob": 0.5, "step_prob": 0.01, "steps": (15, 60)}
 VALIDATION_SEED0 = 2_000_000  # deterministic checks during training; held-out evaluation uses 1_000_000+
