@@ -35,6 +35,11 @@ ROS parameters:
 """
 
 
+# s of sim time after a step's start within which a joint state still starts it (the sim's 1 ms
+# steps do not fall on the 60 Hz grid).
+START_TOLERANCE = 1.0e-3 + 1e-6
+
+
 class ConfigError(ValueError):
     pass
 
@@ -206,6 +211,11 @@ def _make_node():
             step = int(np.floor(now * self.rate + 1e-6))
             if step == self._last_step:
                 return  # this policy step has been decided already
+            if self._sim_time and self._quiet_reason is not None and now - step / self.rate > START_TOLERANCE:
+                # Inputs became fresh in the middle of a step: the first action waits for the joint
+                # state that starts the next one, so that actions keep the 60 Hz grid of training
+                # from the first (one decided mid-step was held into the next period).
+                return
             self._last_step = step
             try:
                 action, reason = self.runtime.decide(now)

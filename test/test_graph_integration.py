@@ -186,13 +186,17 @@ def test_obstacle_graph_encodes_each_image_and_starts_the_ros_free_episode(tmp_p
     actions = [m for _, _, m in observer.get(topics.POLICY_ACTION)]
     assert all(m.action_space == "RMP" and len(m.data) == 7 for m in actions)
     assert seq_rate(observer.get(topics.POLICY_ACTION), t0, t1) == pytest.approx(60.0, rel=0.05)
-    # The ROS-free episode, through the graph: the same TCP path over its first 0.25 s. Later the
-    # paths part (8-22 cm after 1 s, measured 2026-12-15 with this VL policy; the earlier RPL
-    # policy's stayed within 3 cm for 1 s) and the graph episode has not reached the goal yet
-    # (0 of 3 seeds that succeed ROS-free: README ## rmp), so its outcome is not asserted here.
+    # From the first action on, actions keep the 60 Hz grid of training (a first action decided
+    # in the middle of a step was held into the next period, and the next ones fell off the grid).
+    first = [stamp(m) - first_action for _, _, m in observer.get(topics.POLICY_ACTION)[:6]]
+    assert np.allclose(first, np.arange(len(first)) / 60.0, atol=1.5e-3), first
+    # The ROS-free episode, through the graph: the same TCP path over its first 0.5 s. Later the
+    # paths part (measured 2026-12-15 with this VL policy: within 1 cm for 0.75 s, 15 cm after 1 s)
+    # and the graph episode has not reached the goal yet (README ## rmp), so its outcome is not
+    # asserted here.
     ee = [(stamp(m) - first_action, np.array([m.pose.position.x, m.pose.position.y, m.pose.position.z]))
           for _, _, m in observer.get(topics.GT_EE_POSE)]
-    window = min(expected["steps"], 15)
+    window = min(expected["steps"], 30)
     path = np.array([min(ee, key=lambda e: abs(e[0] - k / 60.0))[1] for k in range(window + 1)])
     deviation = np.linalg.norm(path - expected["tcp"][:window + 1], axis=1)
     assert deviation.max() < 0.03, f"graph TCP path {deviation.max() * 100:.1f} cm from the ROS-free one"
