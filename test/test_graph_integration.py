@@ -134,14 +134,12 @@ def _ros_free_obstacle_episode(policy: Path, seed: int) -> dict:
     """The obstacle policy's episode ``seed`` in PandaObstacle-v0: what the graph must reproduce."""
     from policy_node.obstacle.env import PandaObstacleEnv
     from policy_node.obstacle.per_td3 import PERTD3
-    from policy_node.obstacle.runtime import deployment_requirements
+    from policy_node.obstacle.runtime import deployment_requirements, read_manifest
 
     needs = deployment_requirements(policy)
-    controller = needs["controller"]
-    env = PandaObstacleEnv(n_obstacles=1, baseline=controller["rmp_baseline"], seed=0,
+    env = PandaObstacleEnv(n_obstacles=1, baseline=needs["controller"]["rmp_baseline"], seed=0,
                            encoder_weights=needs["vae_encoder"]["weights_path"],
-                           controller_config={k: v for k, v in controller.items()
-                                              if k.startswith("rmp_") and k != "rmp_baseline"})
+                           controller_config=read_manifest(policy)["controller"])
     model = PERTD3.load(policy, device="cpu")
     tcp = []
     try:
