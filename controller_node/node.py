@@ -42,6 +42,7 @@ ROS parameters (defaults in controller_node/config/controller.yaml):
   joint_state_timeout s (0.02): publish no torque without a fresh joint state
   lockstep_policy_barrier  true: in lockstep, wait at each policy step for its action
                       (controller_node.policy_barrier)   policy_barrier_timeout  s of wall time (0.5)
+  policy_barrier_at_start  true: armed before the first action too (the first one lands on time)
   state_publish_divider  publish /controller/state every N ticks (1)
   rmp_action_scale    RMP: rad of reactive displacement per unit action (0.5)
   rmp_goal_gain, rmp_goal_damping          goal attractor (1/s^2, 1/s: 100, 30)
@@ -77,6 +78,7 @@ PARAMETERS: dict[str, object] = {
     "state_publish_divider": 1,
     "lockstep_policy_barrier": False,
     "policy_barrier_timeout": 0.5,
+    "policy_barrier_at_start": False,
     "rmp_action_scale": 0.5,
     "rmp_goal_gain": 100.0,
     "rmp_goal_damping": 30.0,
@@ -140,10 +142,13 @@ def _make_node(rclpy_node_cls):
             self.settings, self.divider = settings_from_parameters(values)
             self.loop = ControlLoop(self.settings)
             self.lockstep = self.settings.mode == "lockstep"
-            self.barrier = (PolicyBarrier(self.settings.policy_rate, float(values["policy_barrier_timeout"]))
+            self.barrier = (PolicyBarrier(self.settings.policy_rate, float(values["policy_barrier_timeout"]),
+                                          bool(values["policy_barrier_at_start"]))
                             if self.lockstep and bool(values["lockstep_policy_barrier"]) else None)
             self._held = None  # the joint state whose tick waits at the barrier
             self._state_stamp = None
+            self._ticked_ns: int | None = None  # lockstep: the stamp of the joint state last ticked on
+            self.duplicate_states = 0
             self.torque_pub = self.create_publisher(
                 JointTorqueCommand, topics.TORQUE_COMMAND.name, topics.qos_for(topics.TORQUE_COMMAND))
             self.state_pub = self.create_publisher(
@@ -186,6 +191,17 @@ def _make_node(rclpy_node_cls):
             if error:
                 self.get_logger().error(error, throttle_duration_sec=1.0)
             elif self.lockstep:
+                stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+                if stamp_ns == self._ticked_ns:
+                    # The sim republished the state it waits on (its resend timeout): our command was
+                    # late or lost. Ticking again would integrate the RMP/velocity targets one period
+                    # too far and, where the sim applies every command, step it twice; answer with the
+                    # same command instead (a sim with lockstep_require_stamp drops it if the first
+                    # one got through).
+                    self.duplicate_states += 1
+                    if self._seq:
+                        self.torque_pub.publish(self._torque_msg)
+                    return
                 self._state_stamp = msg.header.stamp
                 if self.barrier is not None and self.barrier.hold(_seconds(msg.header.stamp), time.monotonic()):
                     self._held = msg
@@ -220,9 +236,14 @@ def _make_node(rclpy_node_cls):
         def _watchdog(self) -> None:
             if self.barrier is not None and self.barrier.waiting:
                 if self.barrier.expired(time.monotonic()):
-                    self.get_logger().warn(
-                        f"no policy action for {self.barrier.timeout:g} s at a policy step: going on "
-                        f"without it (barrier off until the next action; {self.barrier.timeouts} so far)")
+                    if self.barrier.armed:  # armed at start, no action yet
+                        self.get_logger().info(
+                            f"waiting for the policy's first action: one policy step per "
+                            f"{self.barrier.timeout:g} s until it comes", once=True)
+                    else:
+                        self.get_logger().warn(
+                            f"no policy action for {self.barrier.timeout:g} s at a policy step: going on "
+                            f"without it (barrier off until the next action; {self.barrier.timeouts} so far)")
                     self._release()
                 return
             if self.loop.joint_state_stale(time.monotonic()):
@@ -246,6 +267,8 @@ def _make_node(rclpy_node_cls):
             # another topic, may lag it). Realtime: the node clock.
             stamp = self._state_stamp if self.lockstep and self._state_stamp is not None \
                 else self.get_clock().now().to_msg()
+            if self.lockstep and self._state_stamp is not None and result.effort is not None:
+                self._ticked_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
             if result.effort is not None:
                 self._seq += 1
                 msg = self._torque_msg
@@ -285,8 +308,15 @@ def main(argv: list[str] | None = None) -> int:
     from sim_bridge.node_main import run_node
     # Any construction error is a configuration error: ValueError from the checks, rclpy's
     # parameter exceptions for a parameter of the wrong type.
+    def on_exit(node) -> None:
+        barrier = node.barrier
+        print(f"[controller] {node.loop.ticks} ticks, {node.duplicate_states} republished joint states answered "
+              f"with the same command" + (f", policy barrier: {barrier.waits} waits, {barrier.timeouts} timeouts, "
+                                          f"{barrier.startup_steps} steps before the first action"
+                                          if barrier is not None else ""), flush=True)
+
     return run_node("controller", USAGE, (sys.argv[1:] if argv is None else argv[1:]),
-                    lambda: _make_node(Node)(), config_errors=(Exception,))
+                    lambda: _make_node(Node)(), config_errors=(Exception,), on_exit=on_exit)
 
 if __name__ == "__main__":
     sys.exit(main())

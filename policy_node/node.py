@@ -31,13 +31,12 @@ ROS parameters:
   joint_state_timeout  (double, 0.1)     s without /joint_states before the node goes quiet
   object_timeout       (double, 0.25)    s without a box position before the node goes quiet
   latent_timeout       (double, 0.25)    obstacle: s without a latent before the node goes quiet
+  camera_rate          (double, 0.0)     obstacle on sim time: the camera's rate (Hz); > 0 waits at each
+                                         step that takes a frame for that frame's latent, as training
+                                         does (policy_node.obstacle.frame_sync); 0 = act on the latest
+  latent_wait_timeout  (double, 0.2)     s of wall time such a wait lasts at most
   goal_timeout         (double, 0.0)     s; 0 = the goal never goes stale
 """
-
-
-# s of sim time after a step's start within which a joint state still starts it (the sim's 1 ms
-# steps do not fall on the 60 Hz grid).
-START_TOLERANCE = 1.0e-3 + 1e-6
 
 
 class ConfigError(ValueError):
@@ -76,6 +75,8 @@ def make_runtime(p: dict):
 
 
 def _make_node():
+    import time
+
     import numpy as np
     from geometry_msgs.msg import PointStamped, PoseStamped
     from rclpy.node import Node
@@ -83,7 +84,7 @@ def _make_node():
 
     from msg_defs.msg import LatentState, PolicyAction
     from policy_node.observation import box_yaw
-    from sim_bridge import panda_limits
+    from sim_bridge import panda_limits, sim_clock
     from sim_bridge.topics import (GOAL, GT_OBJECT_POSE, JOINT_STATES, LATENT_STATE, OBJECT_POSITION,
                                    POLICY_ACTION, WORLD_FRAME, qos_for)
 
@@ -93,10 +94,22 @@ def _make_node():
             p = {name: self.declare_parameter(name, default).value for name, default in (
                 ("policy_path", ""), ("task", "reach"), ("action_space", "JV"), ("observation_spec", ""),
                 ("object_source", "tracker"), ("rate_hz", 60.0), ("joint_state_timeout", 0.1),
-                ("object_timeout", 0.25), ("latent_timeout", 0.25), ("goal_timeout", 0.0))}
+                ("object_timeout", 0.25), ("latent_timeout", 0.25), ("goal_timeout", 0.0),
+                ("camera_rate", 0.0), ("latent_wait_timeout", 0.2))}
             rate = float(p.pop("rate_hz"))
             if not 0.0 < rate <= 1000.0:
                 raise ConfigError(f"rate_hz must be in (0, 1000], got {rate}")
+            camera_rate, wait_timeout = float(p.pop("camera_rate")), float(p.pop("latent_wait_timeout"))
+            self._sim_time = bool(self.get_parameter("use_sim_time").value)
+            self.frame_sync = None
+            if camera_rate < 0:
+                raise ConfigError(f"camera_rate must be >= 0 Hz, got {camera_rate}")
+            if camera_rate > 0 and p["task"] == "obstacle" and self._sim_time:
+                from policy_node.obstacle.frame_sync import FrameSync
+                try:
+                    self.frame_sync = FrameSync(camera_rate, rate, wait_timeout)
+                except ValueError as e:
+                    raise ConfigError(str(e)) from e
             self.runtime = make_runtime(p)
             self.config = self.runtime.config
             self.task = p["task"]
@@ -124,9 +137,12 @@ def _make_node():
             # the policy acts at exactly `rate` Hz of sim time however slowly /clock
             # advances in wall time (rclpy's sim-time timer skips periods under load);
             # the timer then only covers what no joint state triggers (stale inputs).
-            self._sim_time = bool(self.get_parameter("use_sim_time").value)
             self._state_stamp = 0.0
             self.create_timer(1.0 / rate, self.on_timer)
+            if self.frame_sync is not None:
+                # Wall time: sim time stands still while the step waits for its latent.
+                from rclpy.clock import Clock, ClockType
+                self.create_timer(wait_timeout / 4, self._on_frame_wait, clock=Clock(clock_type=ClockType.STEADY_TIME))
             info = self.runtime.info
             if self.task == "obstacle":
                 what = (f"obstacle/RMP {info['mode']} ({info['algorithm']}), {info['training']['steps']} steps, "
@@ -170,6 +186,8 @@ def _make_node():
                 stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
                 if stamp < self._state_stamp - 1.0:
                     self._state_stamp = stamp  # sim time went back by more than a resend: a new simulation
+                    if self.frame_sync is not None:
+                        self.frame_sync.restart()
                 self._state_stamp = max(self._state_stamp, stamp)
                 self.on_timer()
 
@@ -205,16 +223,52 @@ def _make_node():
                 self.runtime.set_latent(np.asarray(msg.mean, dtype=float), self._now())
             except ValueError as e:
                 self._drop("latent", str(e))
+                return
+            if self.frame_sync is not None:
+                self.frame_sync.latent(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+                if self.frame_sync.waiting:
+                    self.on_timer()
+
+        def _on_frame_wait(self) -> None:
+            if self.frame_sync.waiting:
+                timeouts = self.frame_sync.timeouts
+                self.on_timer()
+                if self.frame_sync.timeouts > timeouts:
+                    self.get_logger().warning(
+                        f"no latent of the camera frame at {self._now():.3f} s within "
+                        f"{self.frame_sync.timeout:g} s: acting on the previous one "
+                        f"[{self.frame_sync.timeouts} so far]", throttle_duration_sec=1.0)
 
         def on_timer(self) -> None:
             now = self._now()
-            step = int(np.floor(now * self.rate + 1e-6))
+            if self._sim_time:
+                # The training environments' grid (sim_bridge.sim_clock): step k starts at physics
+                # step floor(k 1000 / rate), 16 or 17 ms after the previous one, and is decided on
+                # the joint state stamped there. /clock (another topic) can run a step ahead of the
+                # joint states: deciding then would act on the previous step's last state.
+                physics = sim_clock.physics_step(self._state_stamp)
+                step = sim_clock.period_of(physics, self.rate)
+                mid_step = physics != sim_clock.boundary(step, self.rate)
+                if sim_clock.period_of(sim_clock.physics_step(now), self.rate) > step:
+                    reason = self.runtime.missing_or_stale(now)  # no joint state for this step yet
+                    if reason is not None and reason != self._quiet_reason:
+                        self.get_logger().warning(f"not publishing: {reason}")
+                        self._quiet_reason = reason
+                    return
+                now = self._state_stamp
+            else:
+                step, mid_step = int(np.floor(now * self.rate + 1e-6)), False
             if step == self._last_step:
                 return  # this policy step has been decided already
-            if self._sim_time and self._quiet_reason is not None and now - step / self.rate > START_TOLERANCE:
-                # Inputs became fresh in the middle of a step: the first action waits for the joint
-                # state that starts the next one, so that actions keep the 60 Hz grid of training
-                # from the first (one decided mid-step was held into the next period).
+            if self._quiet_reason is not None and (mid_step or (
+                    self._sim_time and not sim_clock.grid_restarts(physics, self.rate))):
+                # A first action (after starting or going quiet) waits for the joint state that
+                # starts a step where the 60 Hz grid restarts (every 50 ms of sim time), so that the
+                # actions from it on keep the grid of a training episode from reset: 16, 17, 17 ms.
+                # (One decided mid-step was held into the next period and put the next ones off it.)
+                return
+            if self.frame_sync is not None and not self.frame_sync.ready(
+                    step, self._quiet_reason is not None, time.monotonic()):
                 return
             self._last_step = step
             try:
@@ -253,7 +307,9 @@ def main(argv: list[str] | None = None) -> int:
         return SingleThreadedExecutor() if node.get_parameter("use_sim_time").value else EventsExecutor()
 
     def on_exit(node) -> None:
-        print(f"[policy] published {node.published} actions, dropped {node.dropped} messages", flush=True)
+        sync = node.frame_sync
+        print(f"[policy] published {node.published} actions, dropped {node.dropped} messages"
+              + (f", waited for {sync.waits} frames' latents ({sync.timeouts} timed out)" if sync else ""), flush=True)
 
     return run_node("policy", USAGE, argv, lambda: _make_node()(), config_errors=(ConfigError,),
                     executor_for=executor_for, on_exit=on_exit)

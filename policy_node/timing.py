@@ -13,14 +13,10 @@ own clock.
 """
 from __future__ import annotations
 
-PHYSICS_HZ = 1000
+from sim_bridge.sim_clock import PHYSICS_HZ, boundary  # noqa: F401 (the grid, shared with the graph)
+
 # The training controller rate (the thesis: 120 Hz, unstable here in low postures; policy_node.envs).
 DEFAULT_CONTROL_HZ = 240
-
-
-def boundary(index: int, rate_hz: int) -> int:
-    """First physics step of period ``index`` of a clock at ``rate_hz``."""
-    return (index * PHYSICS_HZ) // rate_hz
 
 
 def check_rates(policy_hz: int, control_hz: int) -> None:

@@ -75,6 +75,11 @@ class BridgeCore:
             self._touching = touching
         return events
 
+    @property
+    def touching_obstacle(self) -> bool:
+        """Obstacle scene: the arm touched an obstacle at the last step."""
+        return self._touching
+
     def reset(self, task: str = "", seed: int | None = None) -> Episode:
         """New episode; an empty ``task`` keeps the current one (a new task rebuilds the scene)."""
         if task and task != self.sim.task:

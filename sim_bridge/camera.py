@@ -14,6 +14,30 @@ import mujoco
 import numpy as np
 
 from sim_bridge.scenes import CAMERA
+from sim_bridge.sim_clock import starts_period
+
+def frame_due(step: int, rate: float) -> bool:
+    """A camera at ``rate`` Hz of sim time takes frame j at physics step ``boundary(j, rate)`` of the
+    episode (:mod:`sim_bridge.sim_clock`): on the policy's grid where the rates divide, as the
+    training environment renders, and ``rate`` frames per simulated second (a fixed
+    round(1000 / rate)-step period runs at 30.3 Hz for 30 Hz and drifts off the 60 Hz grid by
+    1 ms every 0.1 s)."""
+    return starts_period(step, rate)
+
+
+def render_state(renderer: mujoco.Renderer, model: mujoco.MjModel, scratch: mujoco.MjData, qpos: np.ndarray,
+                 mocap_pos: np.ndarray, mocap_quat: np.ndarray, camera: str = CAMERA) -> np.ndarray:
+    """The image of the state ``qpos`` (and mocap poses): its kinematics recomputed in ``scratch``.
+    After ``mj_step`` the live data's poses are those of the state before the step (1 ms old);
+    both the training environments and the sim bridge's camera thread render this way."""
+    scratch.qpos[:] = qpos
+    scratch.mocap_pos[:] = mocap_pos
+    scratch.mocap_quat[:] = mocap_quat
+    mujoco.mj_kinematics(model, scratch)
+    mujoco.mj_camlight(model, scratch)
+    renderer.update_scene(scratch, camera=camera)
+    return renderer.render()
+
 
 # MuJoCo camera frame (x right, y up, z backward) -> OpenCV optical frame.
 _MUJOCO_TO_OPTICAL = np.diag([1.0, -1.0, -1.0])

@@ -101,6 +101,8 @@ def run_params(profile: Profile, base: dict[str, Any], seed: int | None = None,
             params["policy"].get("action_space") != params["controller"].get("action_space"):
         raise ValueError("policy and controller must run the same action_space")
     nodes = [n for n in profile.nodes if n not in without]
+    if "policy" in nodes and profile.task == "obstacle":
+        apply_policy_camera_rate(params["policy"], float(sim.get("camera_rate", 30.0)))
     if "policy" in nodes and "controller" in nodes and profile.task == "obstacle":
         apply_obstacle_policy_requirements(params, nodes)
     elif "policy" in nodes and "controller" in nodes:
@@ -137,6 +139,16 @@ def apply_policy_controller_config(policy: dict[str, Any], controller: dict[str,
             raise ValueError(f"policy {path} was trained with controller {key} {value}, "
                              f"the params file sets {controller[key]}")
         controller[key] = value
+
+
+def apply_policy_camera_rate(policy: dict[str, Any], camera_rate: float) -> None:
+    """The obstacle policy waits on sim time for each frame's latent (policy_node.obstacle.frame_sync),
+    so it must know the bridge's camera rate; ``camera_rate: 0`` in the params file opts out."""
+    given = policy.get("camera_rate")
+    if given is None:
+        policy["camera_rate"] = camera_rate
+    elif float(given) not in (0.0, camera_rate):
+        raise ValueError(f"policy camera_rate {given} Hz differs from the sim_bridge's {camera_rate:g} Hz")
 
 
 def apply_obstacle_policy_requirements(params: dict[str, Any], nodes: list[str]) -> None:

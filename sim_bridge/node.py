@@ -103,7 +103,7 @@ def _node_class():
     from sim_bridge import panda_limits, topics
     from sim_bridge.bridge_config import BridgeConfig, parameter_defaults
     from sim_bridge.bridge_core import BridgeCore
-    from sim_bridge.camera import camera_model, intrinsics
+    from sim_bridge.camera import camera_model, frame_due, intrinsics, render_state
     from sim_bridge.scenes import CAMERA
 
     class SimBridgeNode(Node):
@@ -130,7 +130,7 @@ def _node_class():
             self._joint_msg.name = list(panda_limits.JOINT_NAMES)
             self._clock_msg = Clock()
             self._gt_every = max(1, round(1000.0 / c.ground_truth_rate))
-            self._camera_every = max(1, round(1000.0 / c.camera_rate)) if c.camera_rate > 0 else 0
+            self._camera_on = c.camera_rate > 0
             self._last_publish = time.monotonic()
             self._commands_seen = 0
             self._event_times: list[float] = []
@@ -170,7 +170,7 @@ def _node_class():
         # --- life cycle ---------------------------------------------------------
         def start(self) -> None:
             self._running = True
-            if self._camera_every:
+            if self._camera_on:
                 self._threads.append(threading.Thread(target=self._render_loop, name="camera", daemon=True))
             if self.cfg.mode == "realtime":
                 self._threads.append(threading.Thread(target=self._realtime_loop, name="physics", daemon=True))
@@ -182,6 +182,8 @@ def _node_class():
             with self.lock:
                 self._publish_goal()
                 self._publish_state()
+                if self._camera_on:
+                    self._snapshot()  # frame 0 of the first episode
             self.get_logger().info(
                 f"sim_bridge up: task={self.cfg.task} profile={self.cfg.profile} mode={self.cfg.mode} "
                 f"seed={self.cfg.seed} camera={self.cfg.camera_rate:g} Hz "
@@ -233,7 +235,8 @@ def _node_class():
             steps = self.core.counters.steps
             if steps % self._gt_every == 0:
                 self._publish_ground_truth()
-            if self._camera_every and steps % self._camera_every == 0:
+            # On the episode's sim-time grid, as PandaObstacle-v0 takes its images (sim_bridge.camera).
+            if self._camera_on and frame_due(round(self.core.sim.time * 1000.0), self.cfg.camera_rate):
                 self._snapshot()
 
         def _housekeeping_loop(self) -> None:
@@ -382,7 +385,7 @@ def _node_class():
                 self._event("reset", response.message)
                 self._publish_goal()
                 self._publish_state()
-                if self._camera_every:
+                if self._camera_on:
                     self._snapshot()
             return response
 
@@ -423,13 +426,7 @@ def _node_class():
                         k = intrinsics(model, w, h, CAMERA)
                         info.k = [float(v) for v in k.reshape(-1)]
                         info.p = [k[0, 0], 0.0, k[0, 2], 0.0, 0.0, k[1, 1], k[1, 2], 0.0, 0.0, 0.0, 1.0, 0.0]
-                    data.qpos[:] = snap.qpos
-                    data.mocap_pos[:] = snap.mocap_pos
-                    data.mocap_quat[:] = snap.mocap_quat
-                    mujoco.mj_kinematics(model, data)
-                    mujoco.mj_camlight(model, data)
-                    renderer.update_scene(data, camera=CAMERA)
-                    pixels = renderer.render()
+                    pixels = render_state(renderer, model, data, snap.qpos, snap.mocap_pos, snap.mocap_quat)
                     _stamp(image.header.stamp, snap.stamp_ns)
                     info.header.stamp = image.header.stamp
                     image.data = pixels.tobytes()

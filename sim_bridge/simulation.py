@@ -125,6 +125,7 @@ class PandaSim:
         self._qd_meas = np.zeros(panda_limits.N_JOINTS)
         self._noise_rng = np.random.default_rng(0)
         self._renderer: mujoco.Renderer | None = None
+        self._render_data: mujoco.MjData | None = None
         self.episode = self.reset(seed)
 
     def _is_arm_body(self, body: int) -> bool:
@@ -311,13 +312,16 @@ class PandaSim:
         return bool(self._obstacle_contacts())
 
     def render(self, width: int = 128, height: int = 128, camera: str = CAMERA) -> np.ndarray:
-        """RGB image (height, width, 3) uint8 from the scene camera."""
+        """RGB image (height, width, 3) uint8 from the scene camera: the current state (not the
+        poses of the live data, which lag one step behind after ``mj_step``)."""
+        from sim_bridge.camera import render_state
         if self._renderer is None or (self._renderer.width, self._renderer.height) != (width, height):
             if self._renderer is not None:
                 self._renderer.close()
             self._renderer = mujoco.Renderer(self.model, height, width)
-        self._renderer.update_scene(self.data, camera=camera)
-        return self._renderer.render()
+            self._render_data = mujoco.MjData(self.model)
+        d = self.data
+        return render_state(self._renderer, self.model, self._render_data, d.qpos, d.mocap_pos, d.mocap_quat, camera)
 
     def close(self) -> None:
         if self._renderer is not None:

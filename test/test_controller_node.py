@@ -194,6 +194,47 @@ def test_lockstep_node_ticks_on_each_joint_state(probe, tmp_path):
         assert ctrl.poll() is None and source.poll() is None
 
 
+def test_lockstep_answers_a_republished_joint_state_with_the_same_command_without_ticking(probe, tmp_path):
+    """The sim bridge republishes the state it waits on when no command came within its resend
+    timeout: ticking again would integrate the targets one period too far."""
+    from msg_defs.msg import JointTorqueCommand
+    from sensor_msgs.msg import JointState
+
+    commands = []
+    probe.node.create_subscription(JointTorqueCommand, topics.TORQUE_COMMAND.name, commands.append,
+                                   topics.qos_for(topics.TORQUE_COMMAND))
+    state_pub = probe.node.create_publisher(JointState, topics.JOINT_STATES.name, topics.qos_for(topics.JOINT_STATES))
+    log = tmp_path / "controller.log"
+
+    def publish(ms: int) -> None:
+        msg = JointState()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = 0, ms * 1_000_000
+        msg.name = list(panda_limits.JOINT_NAMES)
+        msg.position = [float(v) for v in panda_limits.Q_NEUTRAL]
+        msg.velocity = [0.0] * 7
+        state_pub.publish(msg)
+
+    with process(controller_args("action_space:=JV", "mode:=lockstep", "joint_state_timeout:=5.0"), log) as ctrl:
+        assert wait_until(lambda: (publish(1), len(commands) > 0)[1], 30, period=0.2), log.read_text()
+        time.sleep(0.3)
+        probe.send("JV", jv_action())
+        time.sleep(0.3)
+        n0, states0 = len(commands), len(probe.states)
+        publish(2)
+        assert wait_until(lambda: len(commands) > n0, 5)
+        for _ in range(3):  # the same state again: the same command, no new tick
+            time.sleep(0.1)
+            publish(2)
+        assert wait_until(lambda: len(commands) >= n0 + 3, 5), len(commands) - n0
+        time.sleep(0.2)
+        ticked = commands[n0]
+        assert all(c.seq == ticked.seq and list(c.effort) == list(ticked.effort) for c in commands[n0:])
+        assert len(probe.states) == states0 + 1  # one tick, one /controller/state
+        publish(3)
+        assert wait_until(lambda: commands[-1].seq == ticked.seq + 1, 5)
+        assert ctrl.poll() is None
+
+
 @pytest.mark.parametrize("param, message", [
     ("action_space:=JA", "action_space 'JA' is not one of"),
     ("stiffness:=[1.0, 2.0]", "stiffness needs 7 values"),

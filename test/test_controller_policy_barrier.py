@@ -30,8 +30,9 @@ def test_waits_at_each_new_policy_step_until_its_action_arrives():
         if barrier.hold(t, 0.0):
             held.append(t)
             assert barrier.action(t)  # the policy's action, stamped with that state, releases it
-    # Every step start was held: 1/60 and 2/60 s (0.0167, 0.0333), i.e. the states of 17 and 34 ms.
-    assert held == pytest.approx([0.017, 0.034])
+    # Every step start was held: steps 1 and 2 start at floor(k 1000 / 60) = 16 and 33 ms, the
+    # training grid (sim_bridge.sim_clock).
+    assert held == pytest.approx([0.016, 0.033])
     assert barrier.waits == 2 and barrier.timeouts == 0
 
 
@@ -68,6 +69,19 @@ def test_a_dead_policy_times_out_once_then_the_graph_runs_free_until_actions_ret
     assert not any(barrier.hold(t, 11.0) for t in states(0.018, 0.2))
     barrier.action(0.2)  # the restarted policy
     assert barrier.hold(0.2 + 1 / 60 + 0.0005, 12.0)
+
+
+def test_armed_at_start_the_first_action_lands_at_its_step_and_timeouts_before_it_keep_it_armed():
+    barrier = PolicyBarrier(RATE, 0.5, armed_at_start=True)
+    assert not barrier.hold(0.0, 0.0)  # the first state of the run
+    assert barrier.hold(0.016, 1.0)  # step 1: no policy yet
+    assert barrier.expired(1.6) and barrier.armed  # one policy step per timeout, still armed
+    assert barrier.startup_steps == 1 and barrier.timeouts == 0
+    assert not any(barrier.hold(t, 2.0) for t in states(0.017, 0.033))
+    assert barrier.hold(0.033, 2.0)  # step 2 waits too
+    assert barrier.action(0.033)  # the policy's first action, for the step it was decided on
+    assert barrier.hold(0.050, 3.0)
+    assert barrier.expired(3.6) and not barrier.armed and barrier.timeouts == 1  # from now on as usual
 
 
 def test_bad_settings_are_refused():

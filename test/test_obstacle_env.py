@@ -89,6 +89,22 @@ def test_observation_layout_and_latent_at_30_hz():
     assert not np.array_equal(latents[2], latents[1])
 
 
+@pytest.mark.parametrize("limit", [True, False])
+def test_torques_pass_the_robot_side_rate_limit_as_on_the_panda_and_in_the_graph(limit):
+    env = PandaObstacleEnv(seed=0, baseline=False, encoder=ENCODER, robot_rate_limit=limit)
+    applied = []
+    step = env.sim.step
+    env.sim.step = lambda tau: (applied.append(np.array(tau)), step(tau))
+    env.reset(options={"episode_seed": 3})
+    for k in range(20):  # full reactive displacements, reversed every step: large torque jumps
+        env.step(np.full(7, 1.0 if k % 2 else -1.0))
+    jumps = np.abs(np.diff(np.array(applied), axis=0)).max()
+    if limit:  # TAU_RATE_MAX 1000 N m/s: 1 N m per 1 ms step
+        assert jumps == pytest.approx(1.0)
+    else:
+        assert jumps > 2.0
+
+
 def test_invalid_settings_are_rejected():
     with pytest.raises(ValueError, match="camera_hz"):
         PandaObstacleEnv(encoder=ENCODER, camera_hz=25)

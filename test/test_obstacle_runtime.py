@@ -68,3 +68,20 @@ def test_the_obstacle_graph_runs_the_controller_and_encoder_as_the_policy_was_tr
     base["controller"]["rmp_reactive_gain"] = trained["rmp_reactive_gain"] / 2
     with pytest.raises(ValueError, match="needs controller rmp_reactive_gain"):
         run_params(profile_by_name("obstacle"), base)
+
+
+def test_the_obstacle_policy_gets_the_bridge_camera_rate_to_wait_for_each_frames_latent():
+    from sim_bridge.graph_profiles import default_params_file, load_params, profile_by_name, run_params
+
+    base = load_params(default_params_file("obstacle"))
+    params = run_params(profile_by_name("obstacle"), base)
+    assert params["policy"]["camera_rate"] == base["sim_bridge"]["camera_rate"] == 30.0
+    # The clock that waits for the policy from the start, and the bridge that applies one command per state.
+    assert params["controller"]["policy_barrier_at_start"] is True and params["sim_bridge"]["lockstep_require_stamp"]
+    base["sim_bridge"]["camera_rate"] = 20.0
+    assert run_params(profile_by_name("obstacle"), base)["policy"]["camera_rate"] == 20.0
+    base["policy"]["camera_rate"] = 0.0  # opting out is allowed
+    assert run_params(profile_by_name("obstacle"), base)["policy"]["camera_rate"] == 0.0
+    base["policy"]["camera_rate"] = 30.0
+    with pytest.raises(ValueError, match="camera_rate 30.0 Hz differs"):
+        run_params(profile_by_name("obstacle"), base)

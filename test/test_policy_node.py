@@ -81,6 +81,7 @@ class Driver:
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
         self.thread.start()
         self.t_ns = 1_000_000_000  # sim time starts at 1 s
+        self.sent: dict[int, np.ndarray] = {}  # stamp (ns) -> the joint state published with it
 
     def _on_action(self, msg) -> None:
         with self.lock:
@@ -106,6 +107,7 @@ class Driver:
             js.name = list(names)
             js.position = [float(x) for x in joint_state[:len(names)]]
             js.velocity = [float(x) for x in joint_state[7:7 + len(names)]]
+            self.sent[self.t_ns] = np.asarray(joint_state, dtype=float)
             self.js_pub.publish(js)
 
     def goal(self, xyz=GOAL, frame: str = "world") -> None:
@@ -196,6 +198,21 @@ def test_publishes_60_hz_from_recorded_inputs_and_goes_quiet_on_stale_input(
         obs = ObservationBuilder(ObservationSpec("reach")).build(hold[:7], hold[7:], GOAL)
         expected = model.predict(obs, deterministic=True)[0]
         np.testing.assert_allclose(window[-1].data, expected, atol=1e-5)
+        # Each step is decided on the joint state that carries the action's stamp, though /clock runs
+        # ahead of the joint states here, and nearly always on the one at the step's start on the
+        # training grid (step k at floor(k 1000 / 60) ms; with this free-running driver a state
+        # can be replaced by the next before the node takes it: the lockstep barrier rules that out).
+        from sim_bridge.sim_clock import boundary, period_of, physics_step
+        builder = ObservationBuilder(ObservationSpec("reach"))
+        on_grid = 0
+        for m in window:
+            ns = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+            n = physics_step(ns * 1e-9)
+            on_grid += n == boundary(period_of(n, 60.0), 60.0)
+            state = driver.sent[ns]
+            on_state = model.predict(builder.build(state[:7], state[7:], GOAL), deterministic=True)[0]
+            np.testing.assert_allclose(m.data, on_state, atol=1e-5)
+        assert on_grid >= 0.9 * len(window), f"{on_grid} of {len(window)} actions at their step's start"
 
         # Joint states stop, the clock goes on: silence after the 0.1 s timeout.
         t_stop = driver.now

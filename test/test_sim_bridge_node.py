@@ -94,7 +94,7 @@ class Driver:
 
 
 def test_topics_types_rates_and_camera_images_show_the_box(tmp_path):
-    with process(bridge_args(task="push", seed=4, camera_rate=50.0), tmp_path / "bridge.log") as proc:
+    with process(bridge_args(task="push", seed=4, camera_rate=30.0), tmp_path / "bridge.log") as proc:
         driver = Driver()
         assert driver.spin_until(lambda: len(driver.states) > 1500 and len(driver.received["image"]) > 5, 60), \
             (tmp_path / "bridge.log").read_text()
@@ -105,9 +105,13 @@ def test_topics_types_rates_and_camera_images_show_the_box(tmp_path):
         assert name == tuple(f"panda_joint{i}" for i in range(1, 8)) and len(q) == len(qd) == len(effort) == 7
         # One joint state and one clock tick per 1 ms step (keep-last QoS may drop some).
         assert len(driver.states) > 0.9 * steps and len(driver.received["clock"]) > 0.5 * steps
-        # Camera at 50 Hz of simulated time, ground truth at 100 Hz.
+        # Camera at 30 Hz of simulated time, frame j at step floor(j 1000 / 30) (the 60 Hz policy grid
+        # of training, not every 33 steps), ground truth at 100 Hz.
         sim_time = steps * 1e-3
-        assert 0.5 * 50 * sim_time < len(driver.received["image"]) <= 50 * sim_time + 2
+        assert 0.5 * 30 * sim_time < len(driver.received["image"]) <= 30 * sim_time + 2
+        frame_steps = {round((m.header.stamp.sec * 1e9 + m.header.stamp.nanosec) / 1e6) for m in driver.received["image"]}
+        assert frame_steps <= {(j * 1000) // 30 for j in range(int(30 * sim_time) + 2)}, sorted(frame_steps)[:10]
+        assert any(s % 33 for s in frame_steps)
         assert 0.8 * 100 * sim_time < len(driver.received["ee"]) <= 100 * sim_time + 2
         assert driver.received["object"] and driver.received["goal"]
         assert driver.status.steps > 0.8 * steps and driver.status.task == "push"

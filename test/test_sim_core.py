@@ -119,6 +119,24 @@ def test_camera_model_projects_the_box_onto_its_pixels():
     assert np.dot(cam.rotation[:, 2], position - cam.position) > 0
 
 
+def test_images_show_the_current_state_not_the_poses_before_the_last_step():
+    import mujoco
+
+    from sim_bridge.scenes import CAMERA
+    sim = PandaSim("obstacle", seed=3)
+    for _ in range(60):  # fast enough (4 rad/s) that 1 ms of motion shows in the image
+        sim.step(np.array([30.0, -30.0, 20.0, -20.0, 5.0, 5.0, 2.0]))
+    image = sim.render(128, 128).copy()
+    renderer = mujoco.Renderer(sim.model, 128, 128)
+    renderer.update_scene(sim.data, camera=CAMERA)
+    before_step = renderer.render().copy()  # the live data's poses: those mj_step started from
+    mujoco.mj_forward(sim.model, sim.data)
+    renderer.update_scene(sim.data, camera=CAMERA)
+    now = renderer.render().copy()
+    renderer.close()
+    assert np.array_equal(image, now) and not np.array_equal(image, before_step)
+
+
 def test_robot_side_rejects_bad_commands_and_keeps_the_last_valid_one():
     robot = RobotSide()
     assert robot.submit([1.0] * 7, 0.0) is None

@@ -13,3 +13,5 @@ policy:
     object_timeout: 0.25      # s; the tracker publishes at 30 Hz
     latent_timeout: 0.25      # s; obstacle: the beta-VAE latent comes at the camera's 30 Hz
     goal_timeout: 0.0         # s; 0 = a goal (published once per episode) never goes stale
+    camera_rate: 0.0          # Hz; obstacle on sim time: > 0 waits for each frame's latent (the graph sets it)
+    latent_wait_timeout: 0.2  # s of wall time such a wait lasts at most

@@ -17,7 +17,7 @@ sim_bridge:
     ground_truth_rate: 100.0
     status_rate: 10.0
     lockstep_resend_timeout: 0.010
-    lockstep_require_stamp: false
+    lockstep_require_stamp: true   # a command answers one joint state: a late one is not applied twice
 controller:
   ros__parameters:
     action_space: RMP
@@ -28,6 +28,7 @@ controller:
     joint_state_timeout: 0.1
     lockstep_policy_barrier: true
     policy_barrier_timeout: 0.5
+    policy_barrier_at_start: true  # until the policy is up, one policy step per timeout: its first action lands on time
 vae_encoder:
   ros__parameters:
     weights_path: ""          # "" = the policy's encoder (set by the launcher from its manifest)
@@ -40,6 +41,9 @@ policy:
     rate_hz: 60.0
     joint_state_timeout: 0.1
     latent_timeout: 0.25
+    # camera_rate: set by the launcher to sim_bridge's: on sim time each step that takes a frame
+    # waits (at most latent_wait_timeout s of wall time) for that frame's latent, as in training.
+    latent_wait_timeout: 0.2
 bag_recorder:
   ros__parameters:
     storage: mcap

@@ -14,7 +14,7 @@ sim_bridge:
     ground_truth_rate: 100.0
     status_rate: 10.0
     lockstep_resend_timeout: 0.010
-    lockstep_require_stamp: false  # the controller stamps commands with its own clock
+    lockstep_require_stamp: false  # true drops the fault tests' unstamped commands before they are checked
 controller:
   ros__parameters:
     action_space: JV
