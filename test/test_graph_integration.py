@@ -125,8 +125,8 @@ def test_push_graph_pushes_the_box_to_its_goal_with_the_tracker_in_the_loop(tmp_
 
 from policy_node.obstacle.runtime import DEFAULT_POLICY as DEFAULT_OBSTACLE_POLICY  # noqa: E402
 
-# The shipped obstacle policy that reaches goals ROS-free, and a held-out episode it reaches there.
-OBSTACLE_POLICY = DEFAULT_OBSTACLE_POLICY  # the shipped VL policy
+# The shipped obstacle policy (the graph's default) and a held-out episode it reaches ROS-free.
+OBSTACLE_POLICY = DEFAULT_OBSTACLE_POLICY
 OBSTACLE_SEED = 1_000_001
 
 
@@ -141,34 +141,40 @@ def _ros_free_obstacle_episode(policy: Path, seed: int) -> dict:
                            encoder_weights=needs["vae_encoder"]["weights_path"],
                            controller_config=read_manifest(policy)["controller"])
     model = PERTD3.load(policy, device="cpu")
-    tcp = []
+    tcp, actions, times = [], [], []
     try:
         obs, _ = env.reset(options={"episode_seed": seed})
-        tcp.append(env.sim.tcp_position())
         for k in range(env.max_episode_steps):
-            obs, _, terminated, truncated, info = env.step(model.predict(obs, deterministic=True)[0])
             tcp.append(env.sim.tcp_position())
+            times.append(env.sim.time)
+            actions.append(model.predict(obs, deterministic=True)[0])
+            obs, _, terminated, truncated, info = env.step(actions[-1])
             if terminated or truncated:
                 break
     finally:
         env.close()
-    return {"tcp": np.array(tcp), "steps": k + 1, "collision": info["collision"], "success": info["is_success"]}
+    return {"tcp": np.array(tcp), "actions": np.array(actions), "times": np.array(times), "steps": k + 1,
+            "collision": info["collision"], "success": info["is_success"], "goal": env.sim.goal}
 
 
-def test_obstacle_graph_encodes_each_image_and_starts_the_ros_free_episode(tmp_path):
+def test_obstacle_graph_reaches_the_goal_past_the_obstacle_as_the_ros_free_episode_does(tmp_path):
+    """The deployed obstacle graph (sim_bridge -> vae_encoder -> policy -> controller, RMP space) on
+    lockstep sim time replays the ROS-free episode: the same actions, the same TCP path, the goal
+    reached and held without touching the obstacle."""
     expected = _ros_free_obstacle_episode(OBSTACLE_POLICY, OBSTACLE_SEED)
     assert expected["success"] and not expected["collision"], "the chosen episode must succeed ROS-free"
     watched = [topics.CAMERA_IMAGE, topics.LATENT_STATE, topics.POLICY_ACTION, topics.GT_EE_POSE, topics.GOAL,
                topics.EPISODE_EVENTS]
     observer = Observer(watched)
-    duration = 1.0  # s of the episode observed
+    episode = expected["steps"] / 60.0
+    # Ground truth at 1 kHz: the TCP at every policy step start.
+    overrides = {"policy": {"policy_path": str(OBSTACLE_POLICY)}, "sim_bridge": {"ground_truth_rate": 1000.0}}
     try:
-        with running_graph(tmp_path, "obstacle", {"policy": {"policy_path": str(OBSTACLE_POLICY)}},
-                           seed=OBSTACLE_SEED) as launcher:
+        with running_graph(tmp_path, "obstacle", overrides, seed=OBSTACLE_SEED) as launcher:
             assert observer.wait_for(topics.POLICY_ACTION, 1, timeout=120), "no action within 120 s"
             first_action = stamp(observer.get(topics.POLICY_ACTION)[0][2])
-            horizon = first_action + duration + 0.3
-            assert observer.wait_sim(horizon, timeout=240), f"sim time at {observer.now():.3f} s"
+            horizon = first_action + episode + 0.3
+            assert observer.wait_sim(horizon, timeout=300), f"sim time at {observer.now():.3f} s"
             assert set(launcher.running) == {"sim_bridge", "controller", "vae_encoder", "policy"}
             found = _types(observer)
     finally:
@@ -181,20 +187,33 @@ def test_obstacle_graph_encodes_each_image_and_starts_the_ros_free_episode(tmp_p
     latents = [m for _, _, m in observer.get(topics.LATENT_STATE) if t0 <= stamp(m) < t1]
     assert latents and all(stamp(m) in images and len(m.mean) == 16 for m in latents)
     assert sim_rate(observer.get(topics.LATENT_STATE), t0, t1) == pytest.approx(30.0, rel=0.15)
-    actions = [m for _, _, m in observer.get(topics.POLICY_ACTION)]
-    assert all(m.action_space == "RMP" and len(m.data) == 7 for m in actions)
+    actions = {round(stamp(m) * 1000): m for _, _, m in observer.get(topics.POLICY_ACTION)}
+    assert all(m.action_space == "RMP" and len(m.data) == 7 for m in actions.values())
     assert seq_rate(observer.get(topics.POLICY_ACTION), t0, t1) == pytest.approx(60.0, rel=0.05)
-    # From the first action on, actions keep the 60 Hz grid of training (a first action decided
-    # in the middle of a step was held into the next period, and the next ones fell off the grid).
-    first = [stamp(m) - first_action for _, _, m in observer.get(topics.POLICY_ACTION)[:6]]
-    assert np.allclose(first, np.arange(len(first)) / 60.0, atol=1.5e-3), first
-    # The ROS-free episode, through the graph: the same TCP path over its first 0.5 s. Later the
-    # paths part (measured 2026-12-15 with this VL policy: within 1 cm for 0.75 s, 15 cm after 1 s)
-    # and the graph episode has not reached the goal yet (README ## rmp), so its outcome is not
-    # asserted here.
-    ee = [(stamp(m) - first_action, np.array([m.pose.position.x, m.pose.position.y, m.pose.position.z]))
-          for _, _, m in observer.get(topics.GT_EE_POSE)]
-    window = min(expected["steps"], 30)
-    path = np.array([min(ee, key=lambda e: abs(e[0] - k / 60.0))[1] for k in range(window + 1)])
-    deviation = np.linalg.norm(path - expected["tcp"][:window + 1], axis=1)
-    assert deviation.max() < 0.03, f"graph TCP path {deviation.max() * 100:.1f} cm from the ROS-free one"
+    # The episode starts where the 60 Hz policy grid and the 30 Hz camera grid restart (every
+    # 100 ms), and every action lies on the training grid from there: step k at floor(k 1000 / 60) ms.
+    start = round(first_action * 1000)
+    assert start % 100 == 0, first_action
+    steps = [start + round(t * 1000) for t in expected["times"]]
+    missing = [n for n in steps if n not in actions]
+    assert not missing, f"no action stamped at {missing[:5]} ms (of {len(steps)} steps)"
+    graph_actions = np.array([actions[n].data for n in steps])
+    # The same inputs give the same actions: the graph replays the episode, not just resembles it.
+    worst = np.abs(graph_actions - expected["actions"]).max(axis=1)
+    assert worst.max() < 1e-4, f"actions part at step {int(np.argmax(worst > 1e-4))}: {worst.max():.4f}"
+    ee = {round(stamp(m) * 1000): np.array([m.pose.position.x, m.pose.position.y, m.pose.position.z])
+          for _, _, m in observer.get(topics.GT_EE_POSE)}
+    path = np.array([ee[n] for n in steps if n in ee])
+    assert len(path) > 0.9 * len(steps)
+    deviation = np.linalg.norm(path - expected["tcp"][[i for i, n in enumerate(steps) if n in ee]], axis=1)
+    assert deviation.max() < 1e-3, f"graph TCP path {deviation.max() * 100:.2f} cm from the ROS-free one"
+    # The outcome, from the graph's own topics: the TCP within 5 cm of the goal at the end of each
+    # of the last 30 policy steps (0.5 s, the env's success), and no obstacle contact until then.
+    from sim_bridge.sim_clock import boundary
+    goal = np.array([(m.point.x, m.point.y, m.point.z) for _, _, m in observer.get(topics.GOAL)][-1])
+    ends = [start + boundary(k + 1, 60) for k in range(expected["steps"])][-30:]
+    held = [np.linalg.norm(ee[n] - goal) for n in ends if n in ee]
+    assert len(held) > 25 and max(held) < 0.05, f"TCP up to {max(held) * 100:.1f} cm from the goal in the last 0.5 s"
+    contacts = [m for _, _, m in observer.get(topics.EPISODE_EVENTS)
+                if m.event == "obstacle_collision" and stamp(m) <= ends[-1] / 1000]
+    assert not contacts, contacts[0].detail

@@ -144,3 +144,33 @@ def test_held_random_actions_last_their_duration_and_restart_with_episodes():
     assert starts == pytest.approx(0.05, abs=0.015)
     with pytest.raises(ValueError):
         HeldRandomActionNoise(7, sigma=0.1, steps=(10, 5))
+
+
+def test_held_random_actions_replace_the_actors_action_as_ez_greedy_or_add_to_it():
+    from policy_node.obstacle.exploration import HeldRandomActionNoise
+    saturated = np.ones(7, dtype=np.float32)  # an actor at +1 on every joint
+    for replace in (True, False):
+        noise = HeldRandomActionNoise(7, sigma=0.0, start_prob=1.0, step_prob=0.0, steps=(3, 3), seed=0,
+                                      replace=replace)
+        explored = [noise.explore(saturated) for _ in range(4)]
+        held = noise.offset
+        expected = held if replace else np.clip(1.0 + held, -1, 1)
+        assert all(np.allclose(a, expected) for a in explored[:3]), replace
+        assert np.allclose(explored[3], saturated)  # the held action is over: the actor's again
+    assert "replace=True" in repr(HeldRandomActionNoise(7, 0.1, replace=True))
+
+
+def test_td3_explores_with_the_held_action_in_place_of_the_actors(tmp_path):
+    """PERTD3 hands the actor's action to the noise's ``explore``: replaced while held."""
+    from policy_node.obstacle.exploration import HeldRandomActionNoise
+    from policy_node.obstacle.per_td3 import PERTD3
+    from policy_node.obstacle.training import ObstacleTrainConfig, make_env, zero_output_layer
+    env = make_env(ObstacleTrainConfig(mode="VL", total_steps=10), 0)
+    noise = HeldRandomActionNoise(7, sigma=0.0, start_prob=1.0, step_prob=0.0, steps=(50, 50), seed=3, replace=True)
+    model = PERTD3("MlpPolicy", env, action_noise=noise, learning_starts=0, seed=0, device="cpu")
+    zero_output_layer(model)
+    model._last_obs = np.zeros((1, env.obs_dim), dtype=np.float32)
+    noise.reset()
+    action, buffer_action = model._sample_action(0, noise, 1)
+    assert np.allclose(action[0], noise.offset) and np.allclose(buffer_action[0], noise.offset)
+    env.close()

@@ -6,10 +6,15 @@ displacements. Measured on 60 episodes of the RMP baseline with no policy: white
 0.2) or Ornstein-Uhlenbeck noise (sigma 0.3, 0.6) reached the goal in none, while a uniform
 random action held for the first 20-45 steps and then released reached it in 5-8 %.
 So, as in temporally extended epsilon-greedy (Dabney et al. 2021, "ez-greedy"), an episode
-starts with probability ``start_prob`` with a random offset u ~ U(-1, 1)^7 held for n ~ U{n_min..n_max}
+starts with probability ``start_prob`` with a random action u ~ U(-1, 1)^7 held for n ~ U{n_min..n_max}
 steps, and any later step starts one with probability ``step_prob``; the Gaussian part
 (sigma scheduled by the training callback) is added throughout. The action is clipped to
-[-1, 1] by the algorithm.
+[-1, 1].
+
+``replace`` (ez-greedy itself, :meth:`HeldRandomActionNoise.explore`): while u is held it is the
+action, whatever the actor says (in RPL: the baseline plus a random residual, the 5-8 % above).
+Without it (the first runs of 2026-12-15) u is an offset added to the actor's action, which does
+nothing along a joint whose action the actor holds at +-1.
 """
 from __future__ import annotations
 
@@ -19,12 +24,13 @@ from stable_baselines3.common.noise import ActionNoise
 
 class HeldRandomActionNoise(ActionNoise):
     def __init__(self, dim: int, sigma: float, start_prob: float = 0.5, step_prob: float = 0.01,
-                 steps: tuple[int, int] = (15, 60), seed: int | None = None) -> None:
+                 steps: tuple[int, int] = (15, 60), seed: int | None = None, replace: bool = False) -> None:
         super().__init__()
         if not (0 <= start_prob <= 1 and 0 <= step_prob <= 1 and 1 <= steps[0] <= steps[1] and sigma >= 0):
             raise ValueError(f"bad held-action noise settings: start_prob {start_prob}, step_prob {step_prob}, "
                              f"steps {steps}, sigma {sigma}")
         self.dim, self.sigma = int(dim), float(sigma)
+        self.replace = bool(replace)
         self.start_prob, self.step_prob, self.steps = float(start_prob), float(step_prob), (int(steps[0]), int(steps[1]))
         self.rng = np.random.default_rng(seed)
         self.offset = np.zeros(self.dim)
@@ -36,12 +42,24 @@ class HeldRandomActionNoise(ActionNoise):
             self.offset = self.rng.uniform(-1.0, 1.0, self.dim)
             self.left = int(self.rng.integers(self.steps[0], self.steps[1] + 1))
 
-    def __call__(self) -> np.ndarray:
+    def _next(self) -> tuple[bool, np.ndarray]:
         self._maybe_start(self.start_prob if self._episode_start else self.step_prob)
         self._episode_start = False
-        held = self.offset if self.left > 0 else np.zeros(self.dim)
+        active = self.left > 0
+        held = self.offset if active else np.zeros(self.dim)
         self.left = max(0, self.left - 1)
-        return (held + self.sigma * self.rng.normal(size=self.dim)).astype(np.float32)
+        return active, held + self.sigma * self.rng.normal(size=self.dim)
+
+    def __call__(self) -> np.ndarray:
+        """The additive form: the held offset plus Gaussian noise."""
+        return self._next()[1].astype(np.float32)
+
+    def explore(self, action: np.ndarray) -> np.ndarray:
+        """The actor's ``action`` (in [-1, 1]) made exploratory: while a held action lasts it replaces
+        ``action`` (``replace``) or is added to it; Gaussian noise on top; clipped to [-1, 1]."""
+        active, noise = self._next()
+        base = np.zeros_like(action) if (active and self.replace) else action
+        return np.clip(base + noise, -1.0, 1.0).astype(np.float32)
 
     def reset(self) -> None:
         self.left = 0
@@ -49,4 +67,4 @@ class HeldRandomActionNoise(ActionNoise):
 
     def __repr__(self) -> str:
         return (f"HeldRandomActionNoise(sigma={self.sigma}, start_prob={self.start_prob}, "
-                f"step_prob={self.step_prob}, steps={self.steps})")
+                f"step_prob={self.step_prob}, steps={self.steps}, replace={self.replace})")

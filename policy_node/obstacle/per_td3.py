@@ -66,6 +66,16 @@ class PERTD3(TD3):
         # started until this many env steps, while the critic learns the value of its behaviour.
         self.actor_starts = int(actor_starts)
 
+    def _sample_action(self, learning_starts: int, action_noise=None, n_envs: int = 1):
+        # Noise with an ``explore`` method (exploration.HeldRandomActionNoise) sees the actor's action:
+        # ez-greedy replaces it while a held random action lasts, which additive noise cannot.
+        explore = getattr(action_noise, "explore", None)
+        if explore is None or self.num_timesteps < learning_starts:
+            return super()._sample_action(learning_starts, action_noise, n_envs)
+        _, scaled = super()._sample_action(learning_starts, None, n_envs)
+        scaled = np.stack([explore(a) for a in scaled])
+        return self.policy.unscale_action(scaled), scaled
+
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         self.policy.set_training_mode(True)
         actor_lr = getattr(self, "actor_learning_rate", None)  # absent in models saved before it existed

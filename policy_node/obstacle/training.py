@@ -58,7 +58,7 @@ POLICY_KWARGS = {"net_arch": {"pi": [100, 100], "qf": [256, 256]}}
 # episodes into 0 of 20 (85 % collisions; sigma 0.2: 65 %, 0.1: 90 % success), so nothing the
 # critic sees succeeds. Table B.1's stays selectable (--noise 0.5 0.3).
 EXPLORATION_NOISE = (0.2, 0.1)
-# Temporally extended random actions added to the Gaussian noise (policy_node.obstacle.exploration).
+# Temporally extended random actions, with the Gaussian noise (policy_node.obstacle.exploration).
 HELD_ACTIONS = {"start_prob": 0.5, "step_prob": 0.01, "steps": (15, 60)}
 VALIDATION_SEED0 = 2_000_000  # deterministic checks during training; held-out evaluation uses 1_000_000+
 PER = {"alpha": 0.6, "beta0": 0.4}
@@ -81,6 +81,7 @@ class ObstacleTrainConfig:
     eval_every: int = 10_000  # env steps between deterministic validation runs (0: none)
     eval_episodes: int = 10
     held_actions: bool = True  # False: Gaussian noise only (Table B.1)
+    held_replace: bool = True  # held random actions replace the actor's (ez-greedy); False: added to it
     actor_starts: int = ACTOR_STARTS
 
     def __post_init__(self) -> None:
@@ -202,7 +203,7 @@ def train(config: ObstacleTrainConfig, out_dir: Path, command: str = "") -> Path
     env = make_env(config, config.seed)
     validation_env = make_env(config, config.seed + 1) if config.eval_every else None
     held = HELD_ACTIONS if config.held_actions else {"start_prob": 0.0, "step_prob": 0.0}
-    noise = HeldRandomActionNoise(7, config.exploration_noise[0], seed=config.seed, **held)
+    noise = HeldRandomActionNoise(7, config.exploration_noise[0], seed=config.seed, replace=config.held_replace, **held)
     model = PERTD3("MlpPolicy", env, seed=config.seed, verbose=0, device="cpu", action_noise=noise,
                    policy_kwargs=POLICY_KWARGS, replay_buffer_class=PrioritizedReplayBuffer,
                    replay_buffer_kwargs={"alpha": PER["alpha"], "beta0": PER["beta0"]},
