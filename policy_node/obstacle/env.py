@@ -3,9 +3,9 @@
 Simulator: :class:`sim_bridge.simulation.PandaSim` ``('obstacle', n_obstacles=1|3)`` behind the
 robot side of :class:`sim_bridge.bridge_core.BridgeCore`, the sim bridge's own core: torques are
 clamped and, with ``robot_rate_limit`` (default, as on the Panda and in the graph), rate-limited to
-1000 N m/s. Stepping the simulation without that limit, the shipped VL policy of 2026-12-15 reached
-60 % of 10 held-out episodes ROS-free and 0 % through the limit (every one in contact): its
-torques changed by up to 2.1 N m per 1 ms. The goal
+1000 N m/s. A VL policy trained on the simulation stepped without that limit (shipped until
+2026-12-15) reached 60 % of 10 held-out episodes without it and 0 % through it (every one in
+contact): its torques changed by up to 2.1 N m per 1 ms. The goal
 is fixed (``OBSTACLE_GOAL``, as the thesis fixes it) and every reset re-samples the obstacles
 (kind, size, pose, texture), the first one on the straight start-goal segment. Action: the RMP space (:mod:`controller_node.rmp_space`, 7-D,
 a in [-1, 1]^7 -> reactive displacement d_q = 0.5 a rad) with the goal attractor on
