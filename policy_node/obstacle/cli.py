@@ -23,8 +23,8 @@ def train_main(argv: list[str] | None = None) -> int:
                    help="exploration sigma at the start and the end (default 0.2 0.1; Table B.1: 0.5 0.3)")
     p.add_argument("--gaussian-only", action="store_true",
                    help="Gaussian exploration only, without temporally extended random actions")
-    p.add_argument("--held-additive", action="store_true",
-                   help="add the held random actions to the actor's instead of replacing them (ez-greedy)")
+    p.add_argument("--held-replace", action="store_true",
+                   help="held random actions replace the actor's action (ez-greedy) instead of being added to it")
     p.add_argument("--eval-every", type=int, default=10_000, help="env steps between validation runs (0: none)")
     p.add_argument("--eval-episodes", type=int, default=10)
     args = p.parse_args(argv)
@@ -34,7 +34,7 @@ def train_main(argv: list[str] | None = None) -> int:
                                      encoder_weights=args.encoder, threads=args.threads,
                                      exploration_noise=tuple(args.noise or EXPLORATION_NOISE),
                                      eval_every=args.eval_every, eval_episodes=args.eval_episodes,
-                                     held_actions=not args.gaussian_only, held_replace=not args.held_additive)
+                                     held_actions=not args.gaussian_only, held_replace=args.held_replace)
         out = args.out / f"{args.mode}_o{args.obstacles}_s{seed}"
         path = train(config, out, command=" ".join(["obstacle_train", *(argv if argv is not None else sys.argv[1:])]))
         print(f"saved {path}")

@@ -11,10 +11,11 @@ steps, and any later step starts one with probability ``step_prob``; the Gaussia
 (sigma scheduled by the training callback) is added throughout. The action is clipped to
 [-1, 1].
 
-``replace`` (ez-greedy itself, :meth:`HeldRandomActionNoise.explore`): while u is held it is the
-action, whatever the actor says (in RPL: the baseline plus a random residual, the 5-8 % above).
-Without it (the first runs of 2026-12-15) u is an offset added to the actor's action, which does
-nothing along a joint whose action the actor holds at +-1.
+By default u is an offset added to the actor's action. ``replace`` (ez-greedy itself,
+:meth:`HeldRandomActionNoise.explore`) makes u the action while it is held, whatever the actor
+says (in RPL: the baseline plus a random residual, the 5-8 % above), since an offset does nothing
+along a joint the actor holds at +-1. Measured on seed 0 at 200 k steps: VL 65 % of held-out
+episodes with the offset, 0 % with replacement; RPL 0 % with either (one seed each).
 """
 from __future__ import annotations
 

@@ -22,6 +22,7 @@ def write_report(runs: list[Path], out: Path, eval_json: Path | None = None) -> 
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     out.mkdir(parents=True, exist_ok=True)
     fig, (ax_r, ax_s) = plt.subplots(1, 2, figsize=(11, 4))
@@ -29,7 +30,7 @@ def write_report(runs: list[Path], out: Path, eval_json: Path | None = None) -> 
     for run in runs:
         ep = read_episodes(run)
         record = json.loads((Path(run) / "train.json").read_text())
-        label = f"{record['config']['mode']} seed {record['config']['seed']}"
+        label = Path(run).name  # mode, obstacles, seed (and what tells runs of one seed apart)
         ax_r.plot(ep["timesteps"], running_mean(ep["return"]), label=label)
         line, = ax_s.plot(ep["timesteps"], 100 * running_mean(ep["success"]), label=f"{label}, training")
         validation = Path(run) / "evaluations.csv"
@@ -49,6 +50,7 @@ def write_report(runs: list[Path], out: Path, eval_json: Path | None = None) -> 
     for ax, title in ((ax_r, f"average episode return (running mean, {WINDOW} episodes)"),
                       (ax_s, f"success rate % (training: running mean, {WINDOW} episodes)")):
         ax.set_xlabel("environment steps (60 Hz)")
+        ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda x, _: f"{x / 1000:.0f} k"))
         ax.set_title(title, fontsize=10)
         ax.grid(alpha=0.3)
         ax.legend()

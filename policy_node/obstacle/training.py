@@ -81,7 +81,9 @@ class ObstacleTrainConfig:
     eval_every: int = 10_000  # env steps between deterministic validation runs (0: none)
     eval_episodes: int = 10
     held_actions: bool = True  # False: Gaussian noise only (Table B.1)
-    held_replace: bool = True  # held random actions replace the actor's (ez-greedy); False: added to it
+    # True: held random actions replace the actor's action (ez-greedy); False: added to it. On seed 0
+    # at 200 k steps VL reached 65 % added and 0 % replaced, RPL 0 % either way (README ## rmp).
+    held_replace: bool = False
     actor_starts: int = ACTOR_STARTS
 
     def __post_init__(self) -> None:
