@@ -103,7 +103,7 @@ def _node_class():
     from sim_bridge import panda_limits, topics
     from sim_bridge.bridge_config import BridgeConfig, parameter_defaults
     from sim_bridge.bridge_core import BridgeCore
-    from sim_bridge.camera import camera_model, frame_due, intrinsics, render_state
+    from sim_bridge.camera import frame_due, intrinsics, render_state
     from sim_bridge.scenes import CAMERA
 
     class SimBridgeNode(Node):
