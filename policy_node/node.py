@@ -248,7 +248,6 @@ def _make_node():
                 # joint states: deciding then would act on the previous step's last state.
                 physics = sim_clock.physics_step(self._state_stamp)
                 step = sim_clock.period_of(physics, self.rate)
-                mid_step = physics != sim_clock.boundary(step, self.rate)
                 if sim_clock.period_of(sim_clock.physics_step(now), self.rate) > step:
                     reason = self.runtime.missing_or_stale(now)  # no joint state for this step yet
                     if reason is not None and reason != self._quiet_reason:
@@ -257,15 +256,15 @@ def _make_node():
                     return
                 now = self._state_stamp
             else:
-                step, mid_step = int(np.floor(now * self.rate + 1e-6)), False
+                step = int(np.floor(now * self.rate + 1e-6))
             if step == self._last_step:
                 return  # this policy step has been decided already
-            if self._quiet_reason is not None and (mid_step or (
-                    self._sim_time and not sim_clock.grid_restarts(physics, self.rate))):
+            if self._quiet_reason is not None and self._sim_time and not sim_clock.grid_restarts(physics, self.rate):
                 # A first action (after starting or going quiet) waits for the joint state that
-                # starts a step where the 60 Hz grid restarts (every 50 ms of sim time), so that the
-                # actions from it on keep the grid of a training episode from reset: 16, 17, 17 ms.
-                # (One decided mid-step was held into the next period and put the next ones off it.)
+                # starts a step where the 60 Hz grid restarts (every 50 ms of sim time; such a state
+                # always starts a step), so that the actions from it on keep the grid of a training
+                # episode from reset: 16, 17, 17 ms. (One decided mid-step was held into the next
+                # period and put the next ones off it.)
                 return
             if self.frame_sync is not None and not self.frame_sync.ready(
                     step, self._quiet_reason is not None, time.monotonic()):
