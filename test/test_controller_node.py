@@ -39,16 +39,20 @@ class Probe:
         self.node = Node("controller_test_probe")
         self.states: list[tuple[float, object]] = []
         self.torques: list[float] = []
+        self.commands: list = []  # the torque command messages
         self.joint_states: list[tuple[float, np.ndarray]] = []
+        self.positions: list[np.ndarray] = []
         n = self.node
         n.create_subscription(ControllerState, topics.CONTROLLER_STATE.name,
                               lambda m: self.states.append((time.monotonic(), m)),
                               topics.qos_for(topics.CONTROLLER_STATE))
         n.create_subscription(JointTorqueCommand, topics.TORQUE_COMMAND.name,
-                              lambda m: self.torques.append(time.monotonic()),
+                              lambda m: (self.torques.append(time.monotonic()), self.commands.append(m)),
                               topics.qos_for(topics.TORQUE_COMMAND))
+        # Every subscription is made here, before the executor thread spins.
         n.create_subscription(JointState, topics.JOINT_STATES.name,
-                              lambda m: self.joint_states.append((time.monotonic(), np.array(m.velocity))),
+                              lambda m: (self.joint_states.append((time.monotonic(), np.array(m.velocity))),
+                                         self.positions.append(np.array(m.position))),
                               topics.qos_for(topics.JOINT_STATES))
         self.action_pub = n.create_publisher(PolicyAction, topics.POLICY_ACTION.name,
                                              topics.qos_for(topics.POLICY_ACTION))
@@ -197,12 +201,9 @@ def test_lockstep_node_ticks_on_each_joint_state(probe, tmp_path):
 def test_lockstep_answers_a_republished_joint_state_with_the_same_command_without_ticking(probe, tmp_path):
     """The sim bridge republishes the state it waits on when no command came within its resend
     timeout: ticking again would integrate the targets one period too far."""
-    from msg_defs.msg import JointTorqueCommand
     from sensor_msgs.msg import JointState
 
-    commands = []
-    probe.node.create_subscription(JointTorqueCommand, topics.TORQUE_COMMAND.name, commands.append,
-                                   topics.qos_for(topics.TORQUE_COMMAND))
+    commands = probe.commands
     state_pub = probe.node.create_publisher(JointState, topics.JOINT_STATES.name, topics.qos_for(topics.JOINT_STATES))
     log = tmp_path / "controller.log"
 
@@ -248,14 +249,10 @@ def test_invalid_parameters_stop_the_node_with_a_clear_error(param, message):
 
 def test_rmp_node_takes_its_goal_from_the_goal_topic_and_drives_the_tcp_there(probe, tmp_path):
     from geometry_msgs.msg import PointStamped
-    from sensor_msgs.msg import JointState
 
     from sim_bridge.panda_model import PandaKinematics
 
-    positions: list[np.ndarray] = []
-    probe.node.create_subscription(JointState, topics.JOINT_STATES.name,
-                                   lambda m: positions.append(np.array(m.position)),
-                                   topics.qos_for(topics.JOINT_STATES))
+    positions = probe.positions
     goal_pub = probe.node.create_publisher(PointStamped, topics.GOAL.name, topics.qos_for(topics.GOAL))
     goal = np.array([0.45, 0.15, 0.35])
     log = tmp_path / "controller.log"
