@@ -43,6 +43,57 @@ def test_prioritized_replay_samples_in_proportion_to_priority():
     assert buf.max_priority == pytest.approx(3.0)
 
 
+def _episode_buffer(n_steps, rewards, dones, timeouts=None):
+    buf = PrioritizedReplayBuffer(100, spaces.Box(-100, 100, (1,)), spaces.Box(-1, 1, (1,)), device="cpu",
+                                  n_steps=n_steps, gamma=0.5)
+    timeouts = timeouts or [False] * len(rewards)
+    for i, (r, d, t) in enumerate(zip(rewards, dones, timeouts)):
+        buf.add(np.full((1, 1), i, np.float32), np.full((1, 1), i + 1, np.float32), np.zeros((1, 1), np.float32),
+                np.array([r]), np.array([d]), [{"TimeLimit.truncated": t}])
+    return buf
+
+
+def test_n_step_transitions_sum_discounted_rewards_and_stop_at_the_episode_end():
+    # Episode 1: rewards 1, 2, 4 then a termination; episode 2: 8, 16 (ends in a time-out), then 32.
+    rewards, dones = [1, 2, 4, 8, 16, 32], [False, False, True, False, True, False]
+    timeouts = [False, False, False, False, True, False]
+    buf = _episode_buffer(3, rewards, dones, timeouts)
+    data = buf._get_samples(np.array([0, 1, 2, 3, 4]))
+    # gamma 0.5: 1 + 2/2 + 4/4; 2 + 4/2 (terminal); 4 (terminal); 8 + 16/2 (time-out); 16 (time-out).
+    assert data.rewards.numpy().ravel() == pytest.approx([3.0, 4.0, 4.0, 16.0, 16.0])
+    assert data.discounts.numpy().ravel() == pytest.approx([0.125, 0.25, 0.5, 0.25, 0.5])
+    # The target bootstraps from the last state reached, not after a termination, but after a time-out.
+    assert data.next_observations.numpy().ravel() == pytest.approx([3, 3, 3, 5, 5])
+    assert data.dones.numpy().ravel() == pytest.approx([1, 1, 1, 0, 0])
+    one_step = _episode_buffer(1, rewards, dones, timeouts)._get_samples(np.array([0, 2, 4]))
+    assert one_step.rewards.numpy().ravel() == pytest.approx([1, 4, 16])
+    assert one_step.discounts.numpy().ravel() == pytest.approx([0.5, 0.5, 0.5])
+    with pytest.raises(ValueError):
+        _episode_buffer(0, rewards, dones)
+
+
+def test_the_critic_target_discounts_by_the_transitions_own_discount():
+    import torch as th
+    from stable_baselines3.common.type_aliases import ReplayBufferSamples
+
+    from policy_node.obstacle.per_td3 import PERTD3
+    from policy_node.obstacle.training import ObstacleTrainConfig, make_env
+    env = make_env(ObstacleTrainConfig(mode="VL", total_steps=10, encoder_weights="fresh"), 0)
+    model = PERTD3("MlpPolicy", env, seed=0, device="cpu", target_policy_noise=0.0)
+    obs = th.zeros((3, env.obs_dim))
+    with th.no_grad():
+        next_q = th.min(*model.critic_target(obs, model.actor_target(obs)))
+    data = ReplayBufferSamples(obs, th.zeros((3, 7)), obs, th.tensor([[0.0], [0.0], [1.0]]),
+                               th.tensor([[1.0], [2.0], [3.0]]), th.tensor([[0.25], [0.5], [0.5]]))
+    target = model.critic_target_values(data)
+    assert target.numpy().ravel() == pytest.approx([1 + 0.25 * next_q[0, 0].item(), 2 + 0.5 * next_q[1, 0].item(), 3.0],
+                                                   rel=1e-5)
+    one_step = ReplayBufferSamples(*data[:5])  # no discounts: gamma
+    assert model.critic_target_values(one_step).numpy()[0, 0] == pytest.approx(1 + model.gamma * next_q[0, 0].item(),
+                                                                               rel=1e-5)
+    env.close()
+
+
 def test_the_actor_starts_at_zero_action(tmp_path):
     """The policy outputs a = 0 for any observation until the actor starts learning (critic
     burn-in): RPL starts as the baseline. Here the critic learns from step 100, the actor not."""
@@ -58,7 +109,8 @@ def test_the_actor_starts_at_zero_action(tmp_path):
 def test_bad_training_settings_are_rejected():
     from policy_node.obstacle.training import ObstacleTrainConfig
     for bad in ({"exploration_noise": (0.5,)}, {"exploration_noise": (-0.1, 0.1)}, {"eval_every": -1},
-                {"eval_episodes": 0}, {"actor_starts": -1}, {"mode": "XL"}, {"total_steps": 0}):
+                {"eval_episodes": 0}, {"actor_starts": -1}, {"mode": "XL"}, {"total_steps": 0}, {"n_steps": 0},
+                {"held_release": -0.5}):
         with pytest.raises(ValueError):
             ObstacleTrainConfig(**bad)
 
@@ -158,6 +210,26 @@ def test_held_random_actions_replace_the_actors_action_as_ez_greedy_or_add_to_it
         assert all(np.allclose(a, expected) for a in explored[:3]), replace
         assert np.allclose(explored[3], saturated)  # the held action is over: the actor's again
     assert "replace=True" in repr(HeldRandomActionNoise(7, 0.1, replace=True))
+
+
+def test_held_random_actions_fade_out_over_their_release():
+    from policy_node.obstacle.exploration import HeldRandomActionNoise
+    noise = HeldRandomActionNoise(7, sigma=0.0, start_prob=1.0, step_prob=0.0, steps=(4, 4), seed=0, release=0.75)
+    offsets = [noise() for _ in range(9)]
+    held = noise.offset
+    weights = [float(np.dot(a, held) / np.dot(held, held)) for a in offsets]
+    assert weights == pytest.approx([1, 1, 1, 1, 0.75, 0.5, 0.25, 0, 0], abs=1e-6)
+    # Replacing, a release blends the held action back into the actor's.
+    blend = HeldRandomActionNoise(7, sigma=0.0, start_prob=1.0, step_prob=0.0, steps=(2, 2), seed=0,
+                                  replace=True, release=1.0)
+    actor = np.full(7, 0.5, dtype=np.float32)
+    explored = [blend.explore(actor) for _ in range(5)]
+    u = blend.offset
+    assert np.allclose(explored[1], np.clip(u, -1, 1)) and np.allclose(explored[4], actor)
+    assert np.allclose(explored[2], np.clip(2 / 3 * u + actor / 3, -1, 1), atol=1e-6)
+    assert "release=1.0" in repr(blend)
+    with pytest.raises(ValueError):
+        HeldRandomActionNoise(7, sigma=0.1, release=-1)
 
 
 def test_td3_explores_with_the_held_action_in_place_of_the_actors(tmp_path):

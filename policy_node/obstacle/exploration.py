@@ -25,13 +25,17 @@ from stable_baselines3.common.noise import ActionNoise
 
 class HeldRandomActionNoise(ActionNoise):
     def __init__(self, dim: int, sigma: float, start_prob: float = 0.5, step_prob: float = 0.01,
-                 steps: tuple[int, int] = (15, 60), seed: int | None = None, replace: bool = False) -> None:
+                 steps: tuple[int, int] = (15, 60), seed: int | None = None, replace: bool = False,
+                 release: float = 0.0) -> None:
         super().__init__()
-        if not (0 <= start_prob <= 1 and 0 <= step_prob <= 1 and 1 <= steps[0] <= steps[1] and sigma >= 0):
+        if not (0 <= start_prob <= 1 and 0 <= step_prob <= 1 and 1 <= steps[0] <= steps[1] and sigma >= 0
+                and 0 <= release <= 10):
             raise ValueError(f"bad held-action noise settings: start_prob {start_prob}, step_prob {step_prob}, "
-                             f"steps {steps}, sigma {sigma}")
+                             f"steps {steps}, sigma {sigma}, release {release}")
         self.dim, self.sigma = int(dim), float(sigma)
         self.replace = bool(replace)
+        self.release = float(release)
+        self._hold = self._ramp = 0
         self.start_prob, self.step_prob, self.steps = float(start_prob), float(step_prob), (int(steps[0]), int(steps[1]))
         self.rng = np.random.default_rng(seed)
         self.offset = np.zeros(self.dim)
@@ -41,15 +45,18 @@ class HeldRandomActionNoise(ActionNoise):
     def _maybe_start(self, prob: float) -> None:
         if self.left == 0 and self.rng.uniform() < prob:
             self.offset = self.rng.uniform(-1.0, 1.0, self.dim)
-            self.left = int(self.rng.integers(self.steps[0], self.steps[1] + 1))
+            self._hold = int(self.rng.integers(self.steps[0], self.steps[1] + 1))
+            self._ramp = int(round(self.release * self._hold))
+            self.left = self._hold + self._ramp
 
-    def _next(self) -> tuple[bool, np.ndarray]:
+    def _next(self) -> tuple[float, np.ndarray]:
+        """(weight of the held action this step: 1 while held, falling linearly to 0 over the release,
+        0 when none; the held action times its weight plus Gaussian noise)."""
         self._maybe_start(self.start_prob if self._episode_start else self.step_prob)
         self._episode_start = False
-        active = self.left > 0
-        held = self.offset if active else np.zeros(self.dim)
+        weight = 0.0 if self.left == 0 else min(1.0, self.left / (self._ramp + 1))
         self.left = max(0, self.left - 1)
-        return active, held + self.sigma * self.rng.normal(size=self.dim)
+        return weight, weight * self.offset + self.sigma * self.rng.normal(size=self.dim)
 
     def __call__(self) -> np.ndarray:
         """The additive form: the held offset plus Gaussian noise."""
@@ -57,15 +64,16 @@ class HeldRandomActionNoise(ActionNoise):
 
     def explore(self, action: np.ndarray) -> np.ndarray:
         """The actor's ``action`` (in [-1, 1]) made exploratory: while a held action lasts it replaces
-        ``action`` (``replace``) or is added to it; Gaussian noise on top; clipped to [-1, 1]."""
-        active, noise = self._next()
-        base = np.zeros_like(action) if (active and self.replace) else action
+        ``action`` (``replace``; during a release the two are blended) or is added to it; Gaussian
+        noise on top; clipped to [-1, 1]."""
+        weight, noise = self._next()
+        base = (1.0 - weight) * action if self.replace else action
         return np.clip(base + noise, -1.0, 1.0).astype(np.float32)
 
     def reset(self) -> None:
-        self.left = 0
+        self.left = self._hold = self._ramp = 0
         self._episode_start = True
 
     def __repr__(self) -> str:
         return (f"HeldRandomActionNoise(sigma={self.sigma}, start_prob={self.start_prob}, "
-                f"step_prob={self.step_prob}, steps={self.steps}, replace={self.replace})")
+                f"step_prob={self.step_prob}, steps={self.steps}, replace={self.replace}, release={self.release})")

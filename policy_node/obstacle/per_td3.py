@@ -6,7 +6,8 @@ largest priority so far), and the critic loss is weighted by the importance weig
 (N P(i))^-beta / max_j (N P(j))^-beta, beta annealed from beta0 to 1 over training.
 Sampling is a cumulative sum and a binary search, O(N) per batch; cheap at the buffer sizes
 reached here. Only a single (non-vectorised) environment is supported. The TD error of a
-transition is the mean over the twin critics of |Q_i - target|. ``actor_learning_rate`` lets the
+transition is the mean over the twin critics of |Q_i - target|. Transitions may be n-step
+(``n_steps``, SB3's ``NStepReplayBuffer``), the target then discounted by gamma^n. ``actor_learning_rate`` lets the
 actor learn slower than the critic, as DDPG does (1e-4 against 1e-3); ``actor_starts`` holds the
 actor until the critic has burnt in (the target networks follow as usual).
 """
@@ -15,13 +16,19 @@ from __future__ import annotations
 import numpy as np
 import torch as th
 from stable_baselines3 import TD3
-from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.buffers import NStepReplayBuffer
 from stable_baselines3.common.utils import polyak_update
 
 
-class PrioritizedReplayBuffer(ReplayBuffer):
-    def __init__(self, *args, alpha: float = 0.6, beta0: float = 0.4, eps: float = 1e-3, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
+class PrioritizedReplayBuffer(NStepReplayBuffer):
+    """Prioritized replay of n-step transitions (SB3's ``NStepReplayBuffer``: ``n_steps`` = 1 is
+    the one-step buffer; the n-step return stops at a termination or a time-out)."""
+
+    def __init__(self, *args, alpha: float = 0.6, beta0: float = 0.4, eps: float = 1e-3, n_steps: int = 1,
+                 gamma: float = 0.99, **kwargs) -> None:
+        if int(n_steps) < 1:
+            raise ValueError(f"n_steps must be >= 1, got {n_steps}")
+        super().__init__(*args, n_steps=int(n_steps), gamma=float(gamma), **kwargs)
         if self.n_envs != 1:
             raise ValueError("PrioritizedReplayBuffer supports one environment")
         self.alpha, self.beta, self.eps = float(alpha), float(beta0), float(eps)
@@ -76,6 +83,19 @@ class PERTD3(TD3):
         scaled = np.stack([explore(a) for a in scaled])
         return self.policy.unscale_action(scaled), scaled
 
+    @th.no_grad()
+    def critic_target_values(self, data) -> th.Tensor:
+        """TD3's clipped double-Q target of a batch: its (n-step) return plus, unless the episode
+        terminated within it, the discounted twin minimum at the smoothed target action. The
+        discount is gamma^k for a k-step transition (``data.discounts``), gamma without them."""
+        noise = data.actions.clone().data.normal_(0, self.target_policy_noise)
+        noise = noise.clamp(-self.target_noise_clip, self.target_noise_clip)
+        next_actions = (self.actor_target(data.next_observations) + noise).clamp(-1, 1)
+        next_q = th.cat(self.critic_target(data.next_observations, next_actions), dim=1)
+        next_q, _ = th.min(next_q, dim=1, keepdim=True)
+        discounts = data.discounts if data.discounts is not None else self.gamma
+        return data.rewards + (1 - data.dones) * discounts * next_q
+
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         self.policy.set_training_mode(True)
         actor_lr = getattr(self, "actor_learning_rate", None)  # absent in models saved before it existed
@@ -90,13 +110,7 @@ class PERTD3(TD3):
             self._n_updates += 1
             data = buffer.sample(batch_size, env=self._vec_normalize_env)
             weights = buffer.last_weights
-            with th.no_grad():
-                noise = data.actions.clone().data.normal_(0, self.target_policy_noise)
-                noise = noise.clamp(-self.target_noise_clip, self.target_noise_clip)
-                next_actions = (self.actor_target(data.next_observations) + noise).clamp(-1, 1)
-                next_q = th.cat(self.critic_target(data.next_observations, next_actions), dim=1)
-                next_q, _ = th.min(next_q, dim=1, keepdim=True)
-                target_q = data.rewards + (1 - data.dones) * self.gamma * next_q
+            target_q = self.critic_target_values(data)
             current_q = self.critic(data.observations, data.actions)
             critic_loss = sum((weights * (q - target_q) ** 2).mean() for q in current_q)
             critic_losses.append(critic_loss.item())

@@ -84,6 +84,10 @@ class ObstacleTrainConfig:
     # True: held random actions replace the actor's action (ez-greedy); False: added to it. On seed 0
     # at 200 k steps VL reached 65 % added and 0 % replaced, RPL 0 % either way (README ## rmp).
     held_replace: bool = False
+    # Held actions fade out linearly over release * their held length instead of stopping at once.
+    held_release: float = 0.0
+    # n-step returns in the critic's target (1: TD3's one-step target).
+    n_steps: int = 1
     actor_starts: int = ACTOR_STARTS
 
     def __post_init__(self) -> None:
@@ -95,6 +99,8 @@ class ObstacleTrainConfig:
             raise ValueError(f"exploration_noise must be two sigmas in [0, 2), got {self.exploration_noise}")
         if self.eval_every < 0 or self.eval_episodes < 1 or self.actor_starts < 0:
             raise ValueError("eval_every and actor_starts must be >= 0 and eval_episodes >= 1")
+        if self.n_steps < 1 or not 0 <= self.held_release <= 10:
+            raise ValueError(f"n_steps must be >= 1 and held_release in [0, 10], got {self.n_steps}, {self.held_release}")
         self.exploration_noise = tuple(float(s) for s in self.exploration_noise)
 
 
@@ -205,10 +211,12 @@ def train(config: ObstacleTrainConfig, out_dir: Path, command: str = "") -> Path
     env = make_env(config, config.seed)
     validation_env = make_env(config, config.seed + 1) if config.eval_every else None
     held = HELD_ACTIONS if config.held_actions else {"start_prob": 0.0, "step_prob": 0.0}
-    noise = HeldRandomActionNoise(7, config.exploration_noise[0], seed=config.seed, replace=config.held_replace, **held)
+    noise = HeldRandomActionNoise(7, config.exploration_noise[0], seed=config.seed, replace=config.held_replace,
+                                  release=config.held_release, **held)
     model = PERTD3("MlpPolicy", env, seed=config.seed, verbose=0, device="cpu", action_noise=noise,
                    policy_kwargs=POLICY_KWARGS, replay_buffer_class=PrioritizedReplayBuffer,
-                   replay_buffer_kwargs={"alpha": PER["alpha"], "beta0": PER["beta0"]},
+                   replay_buffer_kwargs={"alpha": PER["alpha"], "beta0": PER["beta0"], "n_steps": config.n_steps,
+                                         "gamma": TD3_HYPERPARAMETERS["gamma"]},
                    beta0=PER["beta0"], beta_steps=config.total_steps, actor_learning_rate=ACTOR_LEARNING_RATE,
                    actor_starts=config.actor_starts,
                    **dict(TD3_HYPERPARAMETERS, learning_starts=config.learning_starts))
