@@ -27,7 +27,8 @@ def train_main(argv: list[str] | None = None) -> int:
                    help="held random actions replace the actor's action (ez-greedy) instead of being added to it")
     p.add_argument("--held-release", type=float, default=0.0,
                    help="held random actions fade out over this fraction of their held length (default 0: stop at once)")
-    p.add_argument("--n-step", type=int, default=1, help="n-step returns in the critic's target (default 1)")
+    p.add_argument("--n-step", type=int, default=None,
+                   help="n-step returns in the critic's target (default 20; 1: TD3's one-step target)")
     p.add_argument("--eval-every", type=int, default=10_000, help="env steps between validation runs (0: none)")
     p.add_argument("--eval-episodes", type=int, default=10)
     args = p.parse_args(argv)
@@ -38,7 +39,8 @@ def train_main(argv: list[str] | None = None) -> int:
                                      exploration_noise=tuple(args.noise or EXPLORATION_NOISE),
                                      eval_every=args.eval_every, eval_episodes=args.eval_episodes,
                                      held_actions=not args.gaussian_only, held_replace=args.held_replace,
-                                     held_release=args.held_release, n_steps=args.n_step)
+                                     held_release=args.held_release,
+                                     **({} if args.n_step is None else {"n_steps": args.n_step}))
         out = args.out / f"{args.mode}_o{args.obstacles}_s{seed}"
         path = train(config, out, command=" ".join(["obstacle_train", *(argv if argv is not None else sys.argv[1:])]))
         print(f"saved {path}")

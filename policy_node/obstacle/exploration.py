@@ -15,7 +15,11 @@ By default u is an offset added to the actor's action. ``replace`` (ez-greedy it
 :meth:`HeldRandomActionNoise.explore`) makes u the action while it is held, whatever the actor
 says (in RPL: the baseline plus a random residual, the 5-8 % above), since an offset does nothing
 along a joint the actor holds at +-1. Measured on seed 0 at 200 k steps: VL 65 % of held-out
-episodes with the offset, 0 % with replacement; RPL 0 % with either (one seed each).
+episodes with the offset, 0 % with replacement; RPL 0 % with either (one seed each), with
+one-step TD3 targets. ``release`` fades a held action out linearly (over ``release`` times its
+held length) instead of stopping it at once: on the baseline alone it raised the share of held
+episodes that reach the goal from 3 % to 10 % (40 each), but RPL with 20-step returns and it had
+no validation success by 70 k steps (stopped), against 60 % at 50 k without it (seed 0).
 """
 from __future__ import annotations
 

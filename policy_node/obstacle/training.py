@@ -8,7 +8,8 @@ starts at zero (the policy starts as a = 0: the baseline in RPL).
 Table B.1: policy noise 0.2, memory 300000, batch 64, learning rate 1e-3 (the critic's; the
 actor's is 1e-4, see ACTOR_LEARNING_RATE); max episode steps: see the env (300 here).
 Other TD3 settings are SB3's defaults (gamma 0.99, tau 0.005, policy delay 2, noise clip 0.5),
-one gradient step per environment step after 1000 warm-up steps. Exploration: Gaussian, sigma
+one gradient step per environment step after 1000 warm-up steps, 20-step returns in the critic's
+target (N_STEPS; TD3's is one-step, see N_STEPS for why). Exploration: Gaussian, sigma
 0.2 -> 0.1 linear over the run (Table B.1's 0.5 -> 0.3 is ``--noise 0.5 0.3``; see
 EXPLORATION_NOISE for why not the default), plus random actions held for 15-60 steps
 (:mod:`policy_node.obstacle.exploration`; ``--gaussian-only`` leaves them out).
@@ -60,6 +61,14 @@ POLICY_KWARGS = {"net_arch": {"pi": [100, 100], "qf": [256, 256]}}
 EXPLORATION_NOISE = (0.2, 0.1)
 # Temporally extended random actions, with the Gaussian noise (policy_node.obstacle.exploration).
 HELD_ACTIONS = {"start_prob": 0.5, "step_prob": 0.01, "steps": (15, 60)}
+# n-step returns in the critic's target (PrioritizedReplayBuffer over SB3's NStepReplayBuffer). With
+# TD3's one-step target, RPL never learned (0 % in every run): after the 20 k-step burn-in its critic
+# valued every action at the start of an episode alike (Q ~ -5 for a = 0, whose return is ~ -2, and
+# for a scripted detour that returns +193), the value of the few successes (5 of 240 episodes) not
+# yet propagated back the ~100 steps (1.7 s at 60 Hz) from the goal to the detour; the actor then
+# climbed that critic's noise to +-1 and away from the goal. With 20-step returns, RPL reached 100 %
+# validation success at 80 k steps (seed 0).
+N_STEPS = 20
 VALIDATION_SEED0 = 2_000_000  # deterministic checks during training; held-out evaluation uses 1_000_000+
 PER = {"alpha": 0.6, "beta0": 0.4}
 MODES = {"RPL": True, "VL": False}  # mode -> the RMP goal attractor (baseline) on
@@ -86,8 +95,7 @@ class ObstacleTrainConfig:
     held_replace: bool = False
     # Held actions fade out linearly over release * their held length instead of stopping at once.
     held_release: float = 0.0
-    # n-step returns in the critic's target (1: TD3's one-step target).
-    n_steps: int = 1
+    n_steps: int = N_STEPS  # 1: TD3's one-step target
     actor_starts: int = ACTOR_STARTS
 
     def __post_init__(self) -> None:
