@@ -53,18 +53,18 @@ def test_the_obstacle_graph_runs_the_controller_and_encoder_as_the_policy_was_tr
     from sim_bridge.graph_profiles import default_params_file, load_params, profile_by_name, run_params
 
     needs = deployment_requirements(DEFAULT_POLICY)
-    assert needs["controller"]["rmp_baseline"] is False  # the default obstacle policy is VL
+    assert needs["controller"]["rmp_baseline"] is True  # the default obstacle policy is RPL
     base = load_params(default_params_file("obstacle"))
     params = run_params(profile_by_name("obstacle"), base)
-    assert params["controller"]["rmp_baseline"] is False and params["controller"]["action_space"] == "RMP"
+    assert params["controller"]["rmp_baseline"] is True and params["controller"]["action_space"] == "RMP"
     assert params["vae_encoder"]["weights_path"] == str(DEFAULT_POLICY.with_name("vae_encoder.pt"))
     # The RMP gains and action scale the policy was trained with (its manifest) reach the controller.
     trained = json.loads(DEFAULT_POLICY.with_name("manifest.json").read_text())["controller"]
     assert trained and all(params["controller"][k] == v for k, v in trained.items())
-    base["controller"]["rmp_baseline"] = True
-    with pytest.raises(ValueError, match="needs controller rmp_baseline False"):
-        run_params(profile_by_name("obstacle"), base)
     base["controller"]["rmp_baseline"] = False
+    with pytest.raises(ValueError, match="needs controller rmp_baseline True"):
+        run_params(profile_by_name("obstacle"), base)
+    base["controller"]["rmp_baseline"] = True
     base["controller"]["rmp_reactive_gain"] = trained["rmp_reactive_gain"] / 2
     with pytest.raises(ValueError, match="needs controller rmp_reactive_gain"):
         run_params(profile_by_name("obstacle"), base)

@@ -2,7 +2,7 @@
 policy:
   ros__parameters:
     # model.zip with its policy.json (obstacle: its manifest.json); "" = the shipped one,
-    # policy_node/policies/<task>/<action_space>/model.zip (obstacle: policy_node/obstacle/policies/VL).
+    # policy_node/policies/<task>/<action_space>/model.zip (obstacle: policy_node/obstacle/policies/RPL).
     policy_path: ""
     task: reach            # reach | push | obstacle (action_space RMP)
     action_space: JV       # must be the policy's; the controller must run the same space

@@ -20,9 +20,9 @@ from controller_node.action_spaces import RMP_SPACE
 from policy_node.obstacle.observation import obstacle_observation, observation_dim
 from policy_node.runtime import PolicyRuntime
 
-# The shipped policy that reaches goals (VL: 65 % of held-out episodes through the robot side's
-# torque-rate limit, as on the robot and in the graph; README ## rmp).
-DEFAULT_POLICY = Path(__file__).resolve().parent / "policies" / "VL" / "model.zip"
+# The thesis's method, residual policy learning over the RMP baseline (RPL: 90 % of held-out
+# episodes, no collision; the shipped VL policy: 65 %; README ## rmp).
+DEFAULT_POLICY = Path(__file__).resolve().parent / "policies" / "RPL" / "model.zip"
 
 
 @dataclass(frozen=True)

@@ -35,7 +35,7 @@ vae_encoder:
     num_threads: 1
 policy:
   ros__parameters:
-    policy_path: ""           # "" = the shipped VL policy (policy_node/obstacle/policies/VL; RPL: .../RPL/model.zip)
+    policy_path: ""           # "" = the shipped RPL policy (policy_node/obstacle/policies/RPL; VL: .../VL/model.zip)
     task: obstacle
     action_space: RMP
     rate_hz: 60.0
