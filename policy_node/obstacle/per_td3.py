@@ -7,9 +7,10 @@ largest priority so far), and the critic loss is weighted by the importance weig
 Sampling is a cumulative sum and a binary search, O(N) per batch; cheap at the buffer sizes
 reached here. Only a single (non-vectorised) environment is supported. The TD error of a
 transition is the mean over the twin critics of |Q_i - target|. Transitions may be n-step
-(``n_steps``, SB3's ``NStepReplayBuffer``), the target then discounted by gamma^n. ``actor_learning_rate`` lets the
-actor learn slower than the critic, as DDPG does (1e-4 against 1e-3); ``actor_starts`` holds the
-actor until the critic has burnt in (the target networks follow as usual).
+(``n_steps``, SB3's ``NStepReplayBuffer``), the target then discounted by gamma^n.
+``actor_learning_rate`` lets the actor learn slower than the critic, as DDPG does (1e-4 against
+1e-3); ``actor_starts`` holds the actor until the critic has burnt in (the target networks
+follow as usual).
 """
 from __future__ import annotations
 
