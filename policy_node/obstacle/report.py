@@ -9,7 +9,7 @@ import numpy as np
 from policy_node.obstacle.training import read_episodes
 
 WINDOW = 20  # episodes, the thesis's running-mean window
-THESIS = {"RPL": "84 ± 6", "VL": "39 ± 27"}
+THESIS = {("RPL", 1): "84 ± 6", ("VL", 1): "39 ± 27", ("RPL", 3): "72"}  # (mode, obstacles): success %
 
 
 def running_mean(x: np.ndarray, window: int = WINDOW) -> np.ndarray:
@@ -25,7 +25,7 @@ def write_report(runs: list[Path], out: Path, eval_json: Path | None = None) -> 
     import matplotlib.ticker
 
     out.mkdir(parents=True, exist_ok=True)
-    fig, (ax_r, ax_s) = plt.subplots(1, 2, figsize=(11, 4))
+    fig, (ax_r, ax_s) = plt.subplots(1, 2, figsize=(12, 6))
     rows = []
     for run in runs:
         ep = read_episodes(run)
@@ -42,6 +42,7 @@ def write_report(runs: list[Path], out: Path, eval_json: Path | None = None) -> 
         last = slice(-WINDOW, None)
         mean = lambda x: float(np.mean(x)) if len(x) else float("nan")  # noqa: E731
         rows.append({"run": Path(run).name, "mode": record["config"]["mode"], "steps": record["steps"],
+                     "obstacles": int(record["config"].get("n_obstacles", 1)),
                      "episodes": len(ep["return"]), "train_success_last20": 100 * mean(ep["success"][last]),
                      "train_collision_last20": 100 * mean(ep["collision"][last]),
                      "train_return_last20": mean(ep["return"][last]),
@@ -53,7 +54,9 @@ def write_report(runs: list[Path], out: Path, eval_json: Path | None = None) -> 
         ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda x, _: f"{x / 1000:.0f} k"))
         ax.set_title(title, fontsize=10)
         ax.grid(alpha=0.3)
-        ax.legend()
+    ax_r.legend(fontsize=8)
+    # Below the axes: with several runs a legend inside would hide the curves.
+    ax_s.legend(fontsize=7, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.15))
     fig.tight_layout()
     png = out / "training_curves.png"
     fig.savefig(png, dpi=110)
@@ -68,7 +71,8 @@ def write_report(runs: list[Path], out: Path, eval_json: Path | None = None) -> 
         fmt = lambda k: f"{e[k]:.0f}" if k in e else "-"  # noqa: E731
         lines.append(f"| {r['run']} | {r['mode']} | {r['steps']} | {r['episodes']} | {r['train_success_last20']:.0f} "
                      f"| {r['train_collision_last20']:.0f} | {fmt('success_rate')} | {fmt('collision_rate')} "
-                     f"| {fmt('near_goal_rate')} | {e.get('mean_return', float('nan')):.1f} | {THESIS[r['mode']]} |")
+                     f"| {fmt('near_goal_rate')} | {e.get('mean_return', float('nan')):.1f} "
+                     f"| {THESIS.get((r['mode'], r['obstacles']), '-')} |")
     for e in evals:
         if e["mode"] == "baseline":
             lines.append(f"| {e['name']} | - | 0 | - | - | - | {e['success_rate']:.0f} | {e['collision_rate']:.0f} "
