@@ -39,7 +39,7 @@ class HeldRandomActionNoise(ActionNoise):
         self.dim, self.sigma = int(dim), float(sigma)
         self.replace = bool(replace)
         self.release = float(release)
-        self._hold = self._ramp = 0
+        self._ramp = 0  # release steps of the current held action
         self.start_prob, self.step_prob, self.steps = float(start_prob), float(step_prob), (int(steps[0]), int(steps[1]))
         self.rng = np.random.default_rng(seed)
         self.offset = np.zeros(self.dim)
@@ -49,9 +49,9 @@ class HeldRandomActionNoise(ActionNoise):
     def _maybe_start(self, prob: float) -> None:
         if self.left == 0 and self.rng.uniform() < prob:
             self.offset = self.rng.uniform(-1.0, 1.0, self.dim)
-            self._hold = int(self.rng.integers(self.steps[0], self.steps[1] + 1))
-            self._ramp = int(round(self.release * self._hold))
-            self.left = self._hold + self._ramp
+            hold = int(self.rng.integers(self.steps[0], self.steps[1] + 1))
+            self._ramp = int(round(self.release * hold))
+            self.left = hold + self._ramp
 
     def _next(self) -> tuple[float, np.ndarray]:
         """(weight of the held action this step: 1 while held, falling linearly to 0 over the release,
@@ -75,7 +75,7 @@ class HeldRandomActionNoise(ActionNoise):
         return np.clip(base + noise, -1.0, 1.0).astype(np.float32)
 
     def reset(self) -> None:
-        self.left = self._hold = self._ramp = 0
+        self.left = self._ramp = 0
         self._episode_start = True
 
     def __repr__(self) -> str:
