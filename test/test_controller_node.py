@@ -43,13 +43,13 @@ class Probe:
         self.joint_states: list[tuple[float, np.ndarray]] = []
         self.positions: list[np.ndarray] = []
         n = self.node
+        # Every subscription is made here, before the executor thread spins.
         n.create_subscription(ControllerState, topics.CONTROLLER_STATE.name,
                               lambda m: self.states.append((time.monotonic(), m)),
                               topics.qos_for(topics.CONTROLLER_STATE))
         n.create_subscription(JointTorqueCommand, topics.TORQUE_COMMAND.name,
                               lambda m: (self.torques.append(time.monotonic()), self.commands.append(m)),
                               topics.qos_for(topics.TORQUE_COMMAND))
-        # Every subscription is made here, before the executor thread spins.
         n.create_subscription(JointState, topics.JOINT_STATES.name,
                               lambda m: (self.joint_states.append((time.monotonic(), np.array(m.velocity))),
                                          self.positions.append(np.array(m.position))),

@@ -63,10 +63,10 @@ EXPLORATION_NOISE = (0.2, 0.1)
 HELD_ACTIONS = {"start_prob": 0.5, "step_prob": 0.01, "steps": (15, 60)}
 # n-step returns in the critic's target (PrioritizedReplayBuffer over SB3's NStepReplayBuffer). With
 # TD3's one-step target, RPL never learned (0 % in every run): after the 20 k-step burn-in its critic
-# valued every action at the start of an episode alike (Q ~ -5 for a = 0, whose return is ~ -2, and
-# for a scripted detour that returns +193), the value of the few successes (5 of 240 episodes) not
-# yet propagated back the ~100 steps (1.7 s at 60 Hz) from the goal to the detour; the actor then
-# climbed that critic's noise to +-1 and away from the goal. With 20-step returns, RPL reached 100 %
+# valued every action at the start of an episode alike (Q ~ -5 for a = 0, whose episodes return
+# -1.9, and for a scripted detour, whose episodes return +193), the value of the few successes (5 of
+# 240 episodes) not yet propagated back the ~100 steps (1.7 s at 60 Hz) from the goal to the detour;
+# the actor then climbed that critic's noise to +-1 and away from the goal. With 20-step returns, RPL reached 100 %
 # validation success at 80 k steps (seed 0).
 N_STEPS = 20
 VALIDATION_SEED0 = 2_000_000  # deterministic checks during training; held-out evaluation uses 1_000_000+
