@@ -15,13 +15,15 @@ EXECUTABLES = {
     "franka_bridge": "franka_bridge.node:main",
     "controller": "controller_node.node:main",
     "bag_recorder": "bags.recorder:main", "bag_replay": "bags.replay:main", "bag_metrics": "bags.metrics_cli:main", "bag_study": "panda_bringup.study:main",
-    "obstacle_train": "policy_node.obstacle.cli:train_main", "obstacle_eval": "policy_node.obstacle.cli:eval_main", "obstacle_report": "policy_node.obstacle.cli:report_main", "obstacle_ship": "policy_node.obstacle.cli:ship_main", "obstacle_study": "policy_node.obstacle.cli:study_main",
+    "obstacle_train": "policy_node.obstacle.cli:train_main", "obstacle_eval": "policy_node.obstacle.cli:eval_main", "obstacle_report": "policy_node.obstacle.cli:report_main", "obstacle_ship": "policy_node.obstacle.cli:ship_main", "obstacle_study": "policy_node.obstacle.cli:study_main", "obstacle_blind": "policy_node.obstacle.blind:main",
     "contact_stress": "policy_node.contact_stress:main",
     "vae_encoder": "vae_encoder_node.node:main", "vae_collect": "vae_encoder_node.cli:collect_main", "vae_train": "vae_encoder_node.cli:train_main", "vae_evaluate": "vae_encoder_node.cli:evaluate_main",
     "policy": "policy_node.node:main", "policy_train": "policy_node.cli:train_main", "policy_eval": "policy_node.cli:eval_main", "policy_study": "policy_node.cli:study_main",
     "thor_tracker": "thor_tracker_node.node:main",
-    "cure_train": "cure.train:main", "cure_r1": "cure.r1:main", "cure_bench": "cure.bench:main",
-    "clas_train": "clas.train:main", "clas_study": "clas.study:main",
+    "cure_train": "cure.train:main", "cure_r1": "cure.r1:main", "cure_r2": "cure.r2:main", "cure_bench": "cure.bench:main",
+    "clas_train": "clas.train:main", "clas_study": "clas.study:main", "clas_export": "clas.export:main",
+    "clas_agent": "clas.agent_node:main", "lift_bridge": "sim_bridge.lift_node:main",
+    "clas_lift_graph": "panda_bringup.lift_episode:main",
     "franka_episode": "panda_bringup.franka_episode:main",
 }
 

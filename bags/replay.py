@@ -20,6 +20,7 @@ from panda_common.parameters import ParameterError, schema_for
 
 SCHEMA = schema_for("bag_replay")
 _DEFAULTS = SCHEMA.defaults()
+CLOCK_HISTORY = 100  # /clock ticks the replay keeps for late-matching reliable subscribers
 USAGE = SCHEMA.usage("""usage: bag_replay [--help] --ros-args -p bag:=DIR [-p rate:=2.0] [-p clock:=true]
                   [--params-file bags/config/bag_replay.yaml]
 
@@ -125,8 +126,11 @@ def _replay(node, stop) -> None:
         clock_pub = None
         if cfg.clock:
             from rosgraph_msgs.msg import Clock
-            clock_pub = node.create_publisher(Clock, graph_topics.CLOCK_TOPIC.name,
-                                              graph_topics.qos_for(graph_topics.CLOCK_TOPIC))
+            # Reliable with a history of ticks, not the topic's keep-last 1: a subscriber that matched the
+            # replay a moment after the replay matched it gets the first ticks resent, not only the latest.
+            clock_qos = graph_topics.qos_for(graph_topics.CLOCK_TOPIC)
+            clock_qos.depth = CLOCK_HISTORY
+            clock_pub = node.create_publisher(Clock, graph_topics.CLOCK_TOPIC.name, clock_qos)
             clock_msg = Clock()
         if cfg.wait_for_subscribers > 0:
             # /clock too: its first tick is the bag's start, which a subscriber matched later never sees.

@@ -55,6 +55,7 @@ class LatentModelConfig:
 # clas; laser, a single agent in a learned latent action space (§8.4.2, clas.laser); and the raw-action SAC
 # baselines single, full_dec, shared_q (clas.baselines).
 METHODS = ("clas", "laser", "single", "full_dec", "shared_q")
+CONTROLS = ("actuators", "controller")
 
 
 @dataclass(frozen=True)
@@ -90,6 +91,13 @@ class ClasConfig:
     eval_episodes: int = 5
     checkpoint_every_episodes: int = 5
     max_episode_steps: int = 500
+    # MuJoCo step (s): None keeps the scene's 2 ms (robosuite's default); 0.001 matches the graph's 1 kHz
+    # bridge and keeps Fig. 8.6's disturbance bounded (docs/clas.md).
+    physics_dt: float | None = None
+    # What turns the actions into joint torques: "actuators", MuJoCo's velocity actuators (the thesis's
+    # robosuite joint-velocity control); "controller", the deployment's 1 kHz JV controllers with their
+    # safety layer and the bridge's robot sides (clas.deployed_env), what the graph runs; 1 ms physics.
+    control: str = "actuators"
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -102,6 +110,12 @@ class ClasConfig:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if not 0 <= self.warmup_steps <= self.total_steps:
             raise ValueError(f"warmup_steps must be in [0, total_steps], got {self.warmup_steps}")
+        if self.physics_dt is not None and not 0.0 < self.physics_dt <= 0.01:
+            raise ValueError(f"physics_dt must be in (0, 0.01] s, got {self.physics_dt}")
+        if self.control not in CONTROLS:
+            raise ValueError(f"control must be one of {CONTROLS}, got {self.control!r}")
+        if self.control == "controller" and self.physics_dt not in (None, 0.001):
+            raise ValueError(f"control 'controller' steps the bridge's 1 ms physics; physics_dt {self.physics_dt} s")
         if not (0.0 < self.discount < 1.0 and 0.0 < self.tau <= 1.0):
             raise ValueError(f"discount must be in (0, 1) and tau in (0, 1], got {self.discount}, {self.tau}")
 

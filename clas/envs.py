@@ -44,25 +44,43 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from clas.scene import Q_HOME, SCENES, LiftLayout, compile_lift
-from panda_common.panda_limits import N_JOINTS, Q_MAX, Q_MIN, QD_MAX
+from clas.scene import SCENES, LiftLayout, compile_lift, reset_lift
+from panda_common.panda_limits import N_JOINTS, QD_MAX
+from sim_bridge.lift_sim import LIFT_HEIGHT, MAX_TILT, lifted
 
 CONTROL_HZ = 20
 EPISODE_STEPS = 500
-TABLE_TOP_Z = 0.0  # m, clas/mjcf/lift_common.xml
+TABLE_TOP_Z = 0.0  # m, sim_bridge/mjcf/lift_common.xml
 AGENT_OBS_DIM = 2 * N_JOINTS + 7
 CENTRAL_OBS_DIM = 7
 AGENT_ACTION_DIM = N_JOINTS
 CENTRAL_KEY = "pot"
-# Reward B.1's constants: lift offset and saturation height (m), tilt bound (rad).
+# Reward B.1's constants: lift offset (m); its saturation height and tilt bound are the success's
+# (sim_bridge.lift_sim: LIFT_HEIGHT, MAX_TILT).
 LIFT_OFFSET = 0.05
-LIFT_HEIGHT = 0.35
-MAX_TILT = math.radians(10.0)
 DISTURBANCE_STEPS = (10, 100)  # Fig. 8.6: "during the steps in the interval [10, 100]"
 
 
 def agent_keys(n_arms: int) -> tuple[str, ...]:
     return tuple(f"arm_{i}" for i in range(n_arms))
+
+
+def lift_spaces(n_arms: int) -> tuple[gym.spaces.Dict, gym.spaces.Box]:
+    """The observation (o_i per arm, o_c) and action (every arm's JV, arm-major) spaces of the lifting task."""
+    agent_space = gym.spaces.Box(-np.inf, np.inf, (AGENT_OBS_DIM,), np.float32)
+    spaces: dict[str, gym.spaces.Box] = {key: agent_space for key in agent_keys(n_arms)}
+    spaces[CENTRAL_KEY] = gym.spaces.Box(-np.inf, np.inf, (CENTRAL_OBS_DIM,), np.float32)
+    return gym.spaces.Dict(spaces), gym.spaces.Box(-1.0, 1.0, (n_arms * AGENT_ACTION_DIM,), np.float32)
+
+
+def checked_action(action: np.ndarray, space: gym.spaces.Box) -> np.ndarray:
+    """``action`` as float64 clipped to [-1, 1]; ValueError for another shape or a non-finite value."""
+    a = np.asarray(action, dtype=np.float64)
+    if a.shape != space.shape:
+        raise ValueError(f"action must have shape {space.shape}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError("action contains non-finite values")
+    return np.clip(a, -1.0, 1.0)
 
 
 def lift_reward(height: float, cos_tilt: float) -> float:
@@ -133,44 +151,23 @@ class MultiPandaLiftEnv(gym.Env):
         self.substeps = round(1.0 / (CONTROL_HZ * self.model.opt.timestep))
         self._qd_max = np.tile(QD_MAX * self.velocity_scale, self.n_arms)
         self._actuators = self.layout.actuators.reshape(-1)
-        self._weld_anchor_pot = self.model.eq_data[self.layout.welds, 0:3].copy()
         self.keys = agent_keys(self.n_arms)
-        agent_space = gym.spaces.Box(-np.inf, np.inf, (AGENT_OBS_DIM,), np.float32)
-        spaces = {key: agent_space for key in self.keys}
-        spaces[CENTRAL_KEY] = gym.spaces.Box(-np.inf, np.inf, (CENTRAL_OBS_DIM,), np.float32)
-        self.observation_space = gym.spaces.Dict(spaces)
-        self.action_space = gym.spaces.Box(-1.0, 1.0, (self.n_arms * AGENT_ACTION_DIM,), np.float32)
+        self.observation_space, self.action_space = lift_spaces(self.n_arms)
         self._steps = 0
         self._renderer: mujoco.Renderer | None = None
 
     # -- state --------------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        m, d, lay = self.model, self.data, self.layout
-        mujoco.mj_resetData(m, d)
-        d.qpos[lay.pot_qpos:lay.pot_qpos + 7] = [0.0, 0.0, TABLE_TOP_Z, 1.0, 0.0, 0.0, 0.0]
-        for i in range(self.n_arms):
-            noise = self.np_random.uniform(-self.init_noise, self.init_noise, N_JOINTS)
-            d.qpos[lay.qpos[i]] = np.clip(Q_HOME + noise, Q_MIN, Q_MAX)
-        mujoco.mj_kinematics(m, d)
-        # Weld where the hands are: the TCP-side anchor is the grip point in the TCP's frame.
-        pot_pos, pot_rot = d.xpos[lay.pot], d.xmat[lay.pot].reshape(3, 3)
-        for i, eq in enumerate(lay.welds):
-            grip = pot_pos + pot_rot @ self._weld_anchor_pot[i]
-            tcp_rot = d.xmat[lay.tcp[i]].reshape(3, 3)
-            m.eq_data[eq, 3:6] = tcp_rot.T @ (grip - d.xpos[lay.tcp[i]])
-        mujoco.mj_forward(m, d)
+        # The one reset of the scene, shared with the sim bridge's (sim_bridge.lift_sim): same seed, same state.
+        reset_lift(self.model, self.data, self.layout, self.np_random, self.init_noise)
         self._steps = 0
         return self._observation(), self._info(unstable=False)
 
     def step(self, action: np.ndarray):
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError("action contains non-finite values")
+        a = checked_action(action, self.action_space)
         d = self.data
-        d.ctrl[self._actuators] = np.clip(a, -1.0, 1.0) * self._qd_max
+        d.ctrl[self._actuators] = a * self._qd_max
         d.xfrc_applied[self.layout.pot, :3] = self._disturbance_force()
         diverged_before = d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
         mujoco.mj_step(self.model, d, nstep=self.substeps)
@@ -235,7 +232,7 @@ class MultiPandaLiftEnv(gym.Env):
         height, cos_tilt = self.pot_height(), self.pot_cos_tilt()
         # After a divergence MuJoCo has reset the state to qpos0 mid-step: nothing in it is a success.
         return {"pot_height": height, "pot_cos_tilt": cos_tilt, "unstable": unstable,
-                "is_success": bool(not unstable and height > LIFT_HEIGHT and cos_tilt >= math.cos(MAX_TILT))}
+                "is_success": bool(not unstable and lifted(height, cos_tilt))}
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":

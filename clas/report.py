@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from clas.train import CHECKPOINT, Trainer, config_from_dict, config_to_dict, setup_torch
+from clas.train import BEST, CHECKPOINT, Trainer, config_from_dict, config_to_dict, setup_torch
 
 
 def record(run_dir: Path, episodes: int, disturbance: tuple[float, float] | None = None) -> dict[str, Any]:
@@ -29,7 +29,18 @@ def record(run_dir: Path, episodes: int, disturbance: tuple[float, float] | None
             "training_episodes": trainer.episode_log,
             "final": trainer.evaluate(episodes),
             "final_v_c_masked": trainer.evaluate(episodes, mask_central=True) if config.method == "clas" else None,
-            "final_disturbed": None if disturbance is None else trainer.evaluate(episodes, disturbance=disturbance)}
+            "final_disturbed": None if disturbance is None else trainer.evaluate(episodes, disturbance=disturbance),
+            **_best(trainer, run_dir, episodes, disturbance)}
+
+
+def _best(trainer: Trainer, run_dir: Path, episodes: int, disturbance: tuple[float, float] | None) -> dict[str, Any]:
+    """The same evaluations of the run's best networks (``best.pt``, if the run kept them)."""
+    if not (run_dir / BEST).is_file():
+        return {}
+    steps = trainer.load_networks(run_dir / BEST)
+    return {"best_steps": steps, "best": trainer.evaluate(episodes),
+            "best_v_c_masked": trainer.evaluate(episodes, mask_central=True) if trainer.cfg.method == "clas" else None,
+            "best_disturbed": None if disturbance is None else trainer.evaluate(episodes, disturbance=disturbance)}
 
 
 def write(records: list[dict[str, Any]], out: Path, label: str, note: str = "") -> None:

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from clas.config import METHODS
+from clas.config import CONTROLS, METHODS
 from clas.envs import SCENES
 
 FINAL = "final"  # <run>/final.json: clas.report's record of the run alone
@@ -40,11 +40,14 @@ def specs(a: argparse.Namespace) -> list:
         for method in a.methods:
             train = ["clas.train", "--scene", a.scene, "--method", method, "--seed", str(seed),
                      "--preset", a.preset, "--run-dir", "{run}", "--no-progress", "--threads", "1"]
-            for option, value in (("--warmup", a.warmup), ("--episode-steps", a.episode_steps)):
+            for option, value in (("--warmup", a.warmup), ("--episode-steps", a.episode_steps),
+                                  ("--physics-dt", a.physics_dt), ("--control", a.control)):
                 if value is not None:
                     train += [option, str(value)]
             evaluate = ["clas.report", "--run-dir", "{run}", "--out", "{run}/" + FINAL,
                         "--label", f"{a.scene} {method} seed {seed}", "--episodes", str(a.episodes)]
+            if a.disturbance is not None:
+                evaluate += ["--disturbance", *(format(x, "g") for x in a.disturbance)]
             out.append(RunSpec(run_name(method, seed), tuple(train), a.steps, trainer="clas",
                                evaluate=tuple(evaluate), num_cpus=a.cpus_per_run, num_gpus=a.gpus_per_run))
     return out
@@ -72,24 +75,53 @@ def table(records: list[dict[str, Any]], methods: list[str], seeds: list[int], l
              f"{first['max_episode_steps']}). Final policy: deterministic, {len(records[0]['final']['returns'])} "
              "episodes on fixed seeds. Mean ± std over the seeds (population std); a seed's value is the mean over its "
              "episodes.", "",
-             "| method | seeds done | final return | final success | v_c masked (CLAS) | best evaluation |",
-             "|---|---|---|---|---|---|"]
+             "| method | seeds done | final return | final success | v_c masked (CLAS) | disturbed return | "
+             "disturbed success | best evaluation | best networks: return | best networks: success |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     by_method = {m: [r for r in records if r["config"]["method"] == m] for m in methods}
     for method, recs in by_method.items():
         masked = [r["final_v_c_masked"]["mean_return"] for r in recs if r.get("final_v_c_masked")]
         best = [max(e["mean_return"] for e in r["evaluations"]) for r in recs if r["evaluations"]]
+        hit = [r["final_disturbed"] for r in recs if r.get("final_disturbed")]
+        kept = [r["best"] for r in recs if r.get("best")]
         lines.append(f"| {method} | {len(recs)} of {len(seeds)} | "
                      f"{_mean_std([r['final']['mean_return'] for r in recs])} | "
                      f"{_mean_std([r['final']['success_rate'] for r in recs]) if recs else '—'} | "
-                     f"{_mean_std(masked) if method == 'clas' else '—'} | {_mean_std(best)} |")
-    lines += ["", "Per run:", "", "| method | seed | steps | warm-up | final return | final success | v_c masked |",
-              "|---|---|---|---|---|---|---|"]
+                     f"{_mean_std(masked) if method == 'clas' else '—'} | "
+                     f"{_mean_std([h['mean_return'] for h in hit])} | {_mean_std([h['success_rate'] for h in hit])} | "
+                     f"{_mean_std(best)} | {_mean_std([k['mean_return'] for k in kept])} | "
+                     f"{_mean_std([k['success_rate'] for k in kept])} |")
+    lines += ["", "Per run:", "", "| method | seed | steps | warm-up | final return | final success | v_c masked | "
+              "disturbed return, success | best networks: steps, return, success, disturbed return |",
+              "|---|---|---|---|---|---|---|---|---|"]
     for r in records:
-        c, f, m = r["config"], r["final"], r.get("final_v_c_masked")
+        c, f, m, h = r["config"], r["final"], r.get("final_v_c_masked"), r.get("final_disturbed")
         lines.append(f"| {c['method']} | {c['seed']} | {r['steps']} | {c['warmup_steps']} | "
                      f"{f['mean_return']:.1f} ± {f['std_return']:.1f} | {f['success_rate']:.2f} | "
-                     f"{'—' if m is None else format(m['mean_return'], '.1f')} |")
+                     f"{'—' if m is None else format(m['mean_return'], '.1f')} | "
+                     f"{'—' if h is None else format(h['mean_return'], '.1f') + ', ' + format(h['success_rate'], '.2f')} | "
+                     f"{_best_text(r)} |")
+    if any(r.get("best") for r in records):
+        lines += ["", "Best networks: each run's networks at its evaluation with the highest mean return during "
+                  "training (clas.train's best.pt, chosen on that evaluation's few episodes), evaluated like the final ones."]
+    hit = next((r["final_disturbed"] for r in records if r.get("final_disturbed")), None)
+    if hit is not None:
+        lines += ["", f"Disturbed: Fig. 8.6's test, a force of magnitude U({hit['disturbance'][0]:g}, "
+                  f"{hit['disturbance'][1]:g}) N in a random direction on the pot during steps 10-100 of each "
+                  "evaluation episode."]
+    physics = {r["config"].get("physics_dt") for r in records}
+    lines += ["", "Physics step: " + ", ".join("2 ms (the scene's)" if dt is None else f"{dt * 1e3:g} ms"
+                                               for dt in sorted(physics, key=lambda x: x or 0.002)) + "."]
     return "\n".join(lines) + "\n"
+
+
+def _best_text(r: dict[str, Any]) -> str:
+    b = r.get("best")
+    if not b:
+        return "—"
+    d = r.get("best_disturbed")
+    return (f"{r['best_steps']}, {b['mean_return']:.1f}, {b['success_rate']:.2f}, "
+            f"{'—' if d is None else format(d['mean_return'], '.1f')}")
 
 
 def plot(records: list[dict[str, Any]], methods: list[str], label: str, path: Path) -> None:
@@ -143,6 +175,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--warmup", type=int, default=None, help="random-action steps (default: the preset's)")
     p.add_argument("--episode-steps", type=int, default=None, help="episode length (default: the thesis's 500)")
     p.add_argument("--episodes", type=int, default=10, help="evaluation episodes of each final policy")
+    p.add_argument("--physics-dt", type=float, default=None, help="MuJoCo step in s (default: the scene's 0.002)")
+    p.add_argument("--control", choices=CONTROLS, default=None,
+                   help="what turns actions into torques (clas_train --control; default: the velocity actuators)")
+    p.add_argument("--disturbance", type=float, nargs=2, metavar=("LOW", "HIGH"), default=None,
+                   help="also evaluate each final policy under Fig. 8.6's force on the pot, magnitude U(LOW, HIGH) N")
     p.add_argument("--runs", type=Path, default=Path("runs/clas/study"), help="runs root: <runs>/<method>/seed<k>")
     p.add_argument("--out", type=Path, required=True, help="output path without suffix")
     p.add_argument("--label", default="", help="the table's title")

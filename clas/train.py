@@ -27,14 +27,20 @@ from typing import Any
 import numpy as np
 import torch
 
-from clas.config import METHODS, SMOKE_CHANGES, SMOKE_HIDDEN, ClasConfig, LatentModelConfig, scene_config
-from clas.envs import CENTRAL_KEY, SCENES, agent_keys, make_env
+from clas.config import CONTROLS, METHODS, SMOKE_CHANGES, SMOKE_HIDDEN, ClasConfig, LatentModelConfig, scene_config
+from clas.deployed_env import DeployedLiftEnv
+from clas.envs import CENTRAL_KEY, SCENES, MultiPandaLiftEnv, agent_keys, make_env
 from clas.replay import ReplayBuffer
 from clas.baselines import RawSacLearner
 from clas.laser import LaserLearner
 from clas.sac import ClasLearner
 
 CHECKPOINT = "checkpoint.pt"
+# The networks (no replay, no optimiser state) at the evaluation with the highest mean return so far, as
+# SB3's EvalCallback keeps best_model.zip: SAC's evaluation returns swing between near 0 and 350 from one
+# evaluation to the next on these tasks (docs/clas.md), so the last networks are a lottery. The choice is
+# made on cfg.eval_episodes episodes, so a best policy's own evaluation on those seeds is optimistic.
+BEST = "best.pt"
 TRAIN_RECORD = "train.json"  # written when a run has trained its budget
 EVAL_SEED = 10_000  # evaluation episodes use seeds EVAL_SEED + k, the same at every evaluation
 
@@ -54,14 +60,20 @@ def config_from_dict(d: dict[str, Any]) -> ClasConfig:
     return ClasConfig(**{**d, "model": LatentModelConfig(**d["model"])})
 
 
+def training_env(cfg: ClasConfig) -> MultiPandaLiftEnv | DeployedLiftEnv:
+    """The environment of ``cfg.control``: velocity actuators, or the deployment's controllers."""
+    if cfg.control == "controller":
+        return DeployedLiftEnv(cfg.scene, max_episode_steps=cfg.max_episode_steps)
+    return make_env(cfg.scene, max_episode_steps=cfg.max_episode_steps, physics_dt=cfg.physics_dt)
+
+
 class Trainer:
     def __init__(self, cfg: ClasConfig, run_dir: Path | None = None, tensorboard: bool = True,
                  progress: bool = True, device: str = "cpu") -> None:
         setup_torch()
         self.cfg, self.run_dir = cfg, run_dir
         torch.manual_seed(cfg.seed)
-        self.env = make_env(cfg.scene, max_episode_steps=cfg.max_episode_steps)
-        self.eval_env = make_env(cfg.scene, max_episode_steps=cfg.max_episode_steps)
+        self.env, self.eval_env = training_env(cfg), training_env(cfg)
         self.keys = agent_keys(self.env.n_arms)
         learners = {"clas": ClasLearner, "laser": LaserLearner}
         self.learner: ClasLearner | RawSacLearner = learners.get(cfg.method, RawSacLearner)(cfg, device)
@@ -163,6 +175,8 @@ class Trainer:
                 if self.steps >= self.next_eval:
                     result = self.evaluate()
                     self.evaluations.append(result)
+                    if self.run_dir is not None and result["mean_return"] > self._kept_best():
+                        self.save_best(self.run_dir / BEST, result)
                     every = self.cfg.eval_every_steps
                     self.next_eval += every * (1 + (self.steps - self.next_eval) // every)
                     self._log({"eval/mean_return": result["mean_return"], "eval/success_rate": result["success_rate"]})
@@ -207,6 +221,29 @@ class Trainer:
             out.with_suffix(".tmp").write_text(text)
             os.replace(out.with_suffix(".tmp"), out)
 
+    def _kept_best(self) -> float:
+        """The mean return of the networks in best.pt (-inf without one: a run begun before best.pt
+        existed keeps its best from its first evaluation after resuming)."""
+        path = self.run_dir / BEST
+        if not path.is_file():
+            return -np.inf
+        return float(torch.load(path, map_location="cpu", weights_only=False)["evaluation"]["mean_return"])
+
+    def save_best(self, path: Path, evaluation: dict[str, Any]) -> None:
+        tmp = path.with_suffix(".tmp")
+        torch.save({"config": config_to_dict(self.cfg), "learner": self.learner.state_dict(), "steps": self.steps,
+                    "evaluation": evaluation}, tmp)
+        os.replace(tmp, path)
+
+    def load_networks(self, path: Path) -> int:
+        """The learner of ``path`` (a checkpoint or best.pt) without touching the replay or the schedule;
+        returns the environment steps it was saved at."""
+        state = torch.load(path, map_location=self.learner.device, weights_only=False)
+        if config_from_dict(state["config"]).model != self.cfg.model or state["config"]["method"] != self.cfg.method:
+            raise ValueError(f"{path} holds networks of another model or method")
+        self.learner.load_state_dict(state["learner"])
+        return int(state["steps"])
+
     def load(self, path: Path) -> None:
         state = torch.load(path, map_location=self.learner.device, weights_only=False)
         # The budget may grow between sessions; everything else must match.
@@ -235,6 +272,10 @@ def build_config(args: argparse.Namespace) -> ClasConfig:
         changes["warmup_steps"] = args.warmup
     if args.episode_steps is not None:
         changes["max_episode_steps"] = args.episode_steps
+    if args.physics_dt is not None:
+        changes["physics_dt"] = args.physics_dt
+    if args.control != "actuators":
+        changes["control"] = args.control
     return scene_config(args.scene, **changes)
 
 
@@ -248,6 +289,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--steps", type=int, default=None, help="environment steps in all")
     p.add_argument("--warmup", type=int, default=None, help="random-action steps that train only the latent model")
     p.add_argument("--episode-steps", type=int, default=None, help="episode length (the thesis's: 500)")
+    p.add_argument("--physics-dt", type=float, default=None, help="MuJoCo step in s (default: the scene's 0.002)")
+    p.add_argument("--control", choices=CONTROLS, default="actuators",
+                   help="actuators: MuJoCo's velocity actuators; controller: the deployment's 1 kHz JV controllers "
+                        "with their safety layer (clas.deployed_env), ~20x slower")
     p.add_argument("--run-dir", type=Path, required=True)
     p.add_argument("--device", default="cpu", help="cpu or cuda")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads")

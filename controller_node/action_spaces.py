@@ -63,8 +63,8 @@ Like libfranka, the layer filters what the space commands:
 * position spaces (JP family, RMP): q_d is low-passed and the limiter tracks it (its position
   and velocity become q_d and qd_d);
 * velocity spaces (JV, CV, CP families: q_d integrates qd_d): qd_d is low-passed, the limiter
-  follows it (slowed to approach the joint limits without crossing them) and integrates it, and
-  q_d restarts from the limiter's position every tick. Filtering the integrated q_d instead winds
+  follows it (slowed as the measured joints approach their limits) and integrates it within the
+  limits, and q_d restarts from the limiter's position every tick. Filtering the integrated q_d instead winds
   it up: whatever the limits hold back piles up ahead of the arm and is paid out after the policy
   has reversed (the shipped push JV policy, ROS-free at 1 kHz: 0 % success with that layer, 57 %
   with this one).
@@ -80,6 +80,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from panda_common.arrays import clip
 
 from controller_node.cartesian import CartesianIK
 from controller_node.config import ControllerConfig
@@ -197,7 +199,7 @@ class ActionSpaceController:
         self.holding = True
 
     def _set_hold_targets(self, q: np.ndarray) -> None:
-        self._q_d, self._qd_d = np.clip(q, self.limits.q_min, self.limits.q_max), np.zeros(N)
+        self._q_d, self._qd_d = clip(q, self.limits.q_min, self.limits.q_max), np.zeros(N)
         base = self.spec.base
         if base == "JT":
             self._v_d = np.zeros(N)
@@ -207,7 +209,7 @@ class ActionSpaceController:
             self._v_d = np.zeros(N)
         else:
             self.ik.hold_orientation_of(q)
-            self._v_d = (np.clip(self.ik.position(q), self.spec.low, self.spec.high)
+            self._v_d = (clip(self.ik.position(q), self.spec.low, self.spec.high)
                          if base == "CP" else np.zeros(3))
         self._q_cmd, self._qd_cmd = self._q_d.copy(), np.zeros(N)
         self._tau = np.zeros(N)
@@ -218,7 +220,7 @@ class ActionSpaceController:
         return self.spec.base in VELOCITY_BASES
 
     def _resync_filters(self, q: np.ndarray, qd: np.ndarray) -> None:
-        self.lowpass.reset(np.clip(qd, -self.limits.qd_max, self.limits.qd_max) if self.integrates_velocity else q)
+        self.lowpass.reset(clip(qd, -self.limits.qd_max, self.limits.qd_max) if self.integrates_velocity else q)
         self.rate_limiter.reset(q, qd)
         self.torque_limiter.reset()
 
@@ -228,9 +230,9 @@ class ActionSpaceController:
         a = np.asarray(action, dtype=float).reshape(-1)
         if a.size != self.dim:
             raise ValueError(f"{self.name} expects an action of dimension {self.dim}, got {a.size}")
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():
             raise ValueError(f"{self.name} action is not finite: {a.tolist()}")
-        a = np.clip(a, -1.0, 1.0)
+        a = clip(a, -1.0, 1.0)
         q, qd = self._state(q, qd)
         spec, dt = self.spec, self.policy_dt
         feedback = self._feedback(q, qd)
@@ -240,7 +242,7 @@ class ActionSpaceController:
             v_d = spec.scale(a)
         else:
             origin = feedback if spec.mode == "OI" else self._v_d
-            v_d = np.clip(origin + spec.c * a * dt, spec.low, spec.high)
+            v_d = clip(origin + spec.c * a * dt, spec.low, spec.high)
         self._v_d = v_d
         if spec.base == "JT":
             self.metrics.record_targets(qd, dt)
@@ -298,7 +300,7 @@ class ActionSpaceController:
         if not self.holding and base != "JP":
             if self.spec.cartesian:
                 self._qd_d = self._cartesian_joint_velocity(q)
-            self._q_d = np.clip(self._q_d + self._qd_d * dt, self.limits.q_min, self.limits.q_max)
+            self._q_d = clip(self._q_d + self._qd_d * dt, self.limits.q_min, self.limits.q_max)
         return self._track(q, qd, dt)
 
     def _track(self, q: np.ndarray, qd: np.ndarray, dt: float) -> np.ndarray:
@@ -308,15 +310,15 @@ class ActionSpaceController:
             if dt > self.rate_limiter.max_dt + 1e-12:
                 raise ValueError(f"the {cfg.rate_limiter} rate limiter needs control ticks of at most "
                                  f"{self.rate_limiter.max_dt * 1e3:.1f} ms, got {dt * 1e3:.2f} ms")
-            self._q_cmd, self._qd_cmd = self._safety_layer(dt)
+            self._q_cmd, self._qd_cmd = self._safety_layer(dt, q)
         else:
             self._q_cmd, self._qd_cmd = self._q_d.copy(), self._qd_d.copy()
         tau = cfg.stiffness * (self._q_cmd - q) + cfg.damping * (self._qd_cmd - qd)
         self._tau = self.torque_limiter(tau, dt)
         return self._tau.copy()
 
-    def _safety_layer(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        """Low-pass and rate limiter on this tick's targets (see the module docstring)."""
+    def _safety_layer(self, dt: float, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Low-pass and rate limiter on this tick's targets, ``q`` the measured joints (module docstring)."""
         limiter = self.rate_limiter
         if self.holding:
             q_cmd, qd_cmd = limiter(self._q_d, dt)  # the low-pass would only delay the stop
@@ -325,9 +327,15 @@ class ActionSpaceController:
         if self.integrates_velocity:
             qd = self.lowpass(self._qd_d, dt)
             a = limiter.max_acceleration
-            qd = np.clip(qd, approach_velocity(self.limits.q_min - limiter.position, JOINT_LIMIT_GAIN, a),
-                         approach_velocity(self.limits.q_max - limiter.position, JOINT_LIMIT_GAIN, a))
+            # Braked on the measured joint, not on the integrated command: under a load the stiffness does not
+            # hold (a lifted pot with the kv law: up to 1.15 rad, clas.layer_trace), the command runs ahead of the arm, and
+            # braking on it stopped joints that were a radian from their limits (docs/clas.md).
+            qd = clip(qd, approach_velocity(self.limits.q_min - q, JOINT_LIMIT_GAIN, a),
+                         approach_velocity(self.limits.q_max - q, JOINT_LIMIT_GAIN, a))
             q_cmd, qd_cmd = limiter(None, dt, qd)
+            # The commanded position stays within the limits, as the FCI requires of q_c.
+            q_cmd = clip(q_cmd, self.limits.q_min, self.limits.q_max)
+            limiter.position = q_cmd.copy()
             self._q_d = q_cmd.copy()  # the integrator goes on from what was commanded: no windup
             return q_cmd, qd_cmd
         previous = self.lowpass.value
@@ -366,6 +374,6 @@ class ActionSpaceController:
         qd = np.asarray(qd, dtype=float).reshape(-1)
         if q.size != N or qd.size != N:
             raise ValueError(f"joint state needs {N} positions and velocities, got {q.size}, {qd.size}")
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+        if not (np.isfinite(q).all() and np.isfinite(qd).all()):
             raise ValueError("joint state is not finite")
         return q, qd

@@ -108,7 +108,7 @@ class ControlLoop:
         elif len(position) != panda_limits.N_JOINTS or len(velocity) != panda_limits.N_JOINTS:
             return (f"joint state rejected: need {panda_limits.N_JOINTS} positions and velocities, "
                     f"got {len(position)} and {len(velocity)}")
-        if not (np.all(np.isfinite(position)) and np.all(np.isfinite(velocity))):
+        if not (np.isfinite(position).all() and np.isfinite(velocity).all()):
             return "joint state rejected: position or velocity not finite"
         self._q, self._qd, self._state_time = position, velocity, wall_time
         return None
@@ -122,7 +122,7 @@ class ControlLoop:
             reason = f"action rejected: space {action_space!r} but this controller runs {expected!r}"
         elif data.size != self.controller.dim:
             reason = f"action rejected: {expected} needs {self.controller.dim} values, got {data.size}"
-        elif not np.all(np.isfinite(data)):
+        elif not np.isfinite(data).all():
             reason = f"action rejected: not finite ({data.tolist()})"
         if reason is not None:
             self.rejected_actions += 1
@@ -141,7 +141,7 @@ class ControlLoop:
         if not self.needs_goal:
             return f"goal rejected: the {self.controller.name} space takes no goal"
         position = np.asarray(position, dtype=float).reshape(-1)
-        if position.size != 3 or not np.all(np.isfinite(position)):
+        if position.size != 3 or not np.isfinite(position).all():
             self.rejected_goals += 1
             return (f"goal rejected: need 3 finite coordinates, got {position.tolist()}; keeping the last goal "
                     f"[{self.rejected_goals} rejected so far]")

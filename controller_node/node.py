@@ -83,6 +83,12 @@ def _make_node(rclpy_node_cls):
             super().__init__("controller")
             values = dataclasses.asdict(SCHEMA.declare(self))
             self.settings, self.divider = settings_from_parameters(values)
+            # The arm's own topics in a multi-arm graph (panda_common.topics.in_namespace); /goal stays shared.
+            ns = str(values["arm_namespace"])
+            self.topics = {t.name: topics.in_namespace(t, ns) for t in topics.ARM_TOPICS}
+            joint_states, torque_command, policy_action, controller_state = (
+                self.topics[t.name] for t in (topics.JOINT_STATES, topics.TORQUE_COMMAND, topics.POLICY_ACTION,
+                                              topics.CONTROLLER_STATE))
             self.loop = ControlLoop(self.settings)
             self.lockstep = self.settings.mode == "lockstep"
             self.barrier = (PolicyBarrier(self.settings.policy_rate, float(values["policy_barrier_timeout"]),
@@ -92,23 +98,25 @@ def _make_node(rclpy_node_cls):
             self._state_stamp = None
             self._ticked_ns: int | None = None  # lockstep: the stamp of the joint state last ticked on
             self.duplicate_states = 0
+            self.duplicate_actions = 0
+            self._last_action: tuple | None = None  # stamp, seq, space and data of the last action taken
             self.late_ticks = 0
             self.torque_pub = self.create_publisher(
-                JointTorqueCommand, topics.TORQUE_COMMAND.name, topics.qos_for(topics.TORQUE_COMMAND))
+                JointTorqueCommand, torque_command.name, topics.qos_for(topics.TORQUE_COMMAND))
             self.state_pub = self.create_publisher(
-                ControllerState, topics.CONTROLLER_STATE.name, topics.qos_for(topics.CONTROLLER_STATE))
+                ControllerState, controller_state.name, topics.qos_for(topics.CONTROLLER_STATE))
             # The 1 kHz stream is taken raw by the node's own thread (panda_common.hot_path), never
             # by the executor, which serves the 60 Hz actions, the goal and the watchdog.
             self.lock = threading.Lock()
             self._joint_states = TakeThread(
-                RawTake(self, JointState, topics.JOINT_STATES.name, topics.qos_for(topics.JOINT_STATES),
+                RawTake(self, JointState, joint_states.name, topics.qos_for(topics.JOINT_STATES),
                         poll=values["take_wait"] == "poll"),
                 raw_cdr.JointStateDecoder().decode, self._on_joint_state, self._bad_joint_state, self.lock,
                 "joint_states")
             self._torque_encoder = raw_cdr.JointTorqueCommandEncoder(panda_limits.N_JOINTS)
             self._torque_bytes: bytes | None = None
             self.bad_joint_states = 0
-            self.create_subscription(PolicyAction, topics.POLICY_ACTION.name, self._on_action,
+            self.create_subscription(PolicyAction, policy_action.name, self._on_action,
                                      topics.qos_for(topics.POLICY_ACTION))
             self._logged_goal = None
             if self.loop.needs_goal:
@@ -132,7 +140,7 @@ def _make_node(rclpy_node_cls):
             self.create_timer(self.settings.joint_state_timeout / 2, self._watchdog,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
             self.get_logger().info(
-                f"controller: {self.settings.config.robot_model} {self.settings.action_space} "
+                f"controller{' of ' + ns if ns else ''}: {self.settings.config.robot_model} {self.settings.action_space} "
                 f"({self.loop.controller.dim}-D), "
                 f"{self.settings.mode} at {self.settings.control_rate:g} Hz, "
                 f"safety layer {'on' if self.settings.config.safety else 'off'}")
@@ -183,7 +191,16 @@ def _make_node(rclpy_node_cls):
                 self._take_action(msg)
 
         def _take_action(self, msg) -> None:
+            key = (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.seq, msg.action_space, tuple(msg.data))
+            if self.lockstep and key == self._last_action:
+                # In lockstep a policy resends its action while the sim waits at the step it was for (its first
+                # copy may have gone out before this subscription was matched, clas.agent_node): the very
+                # message taken last is not taken twice. A rejected one is never a copy (each is counted), and
+                # in realtime a repeated message is taken as any other.
+                self.duplicate_actions += 1
+                return
             error = self.loop.action(msg.action_space, msg.data, self._action_clock())
+            self._last_action = None if error else key
             if error:
                 self.get_logger().error(f"{error} (seq {msg.seq})")
             elif self.barrier is not None and self.barrier.action(stamp_s(msg.header.stamp)):
@@ -317,7 +334,8 @@ def main(argv: list[str] | None = None) -> int:
               + f", {node.duplicate_states} republished joint states answered "
               f"with the same command" + (f", policy barrier: {barrier.waits} waits, {barrier.timeouts} timeouts, "
                                           f"{barrier.startup_steps} steps before the first action"
-                                          if barrier is not None else ""), flush=True)
+                                          if barrier is not None else "")
+              + f", {node.duplicate_actions} repeated actions ignored", flush=True)
 
     return run_node("controller", USAGE, (sys.argv[1:] if argv is None else argv[1:]),
                     lambda: _make_node(Node)(), config_errors=(Exception,), on_exit=on_exit,

@@ -10,6 +10,12 @@ controller:
       (thesis chapter 7; its goal attractor's TCP goal comes on /goal). The policy must act in the same space.
     validation:
       one_of<>: [[JT, JP, JV, CP, CV, OI_JP, MI_JP, OI_JV, MI_JV, OI_CP, MI_CP, OI_CV, MI_CV, RMP]]
+  arm_namespace:
+    type: string
+    default_value: ""
+    description: >-
+      Namespace of the arm this controller drives in a multi-arm graph (e.g. arm_0: /arm_0/joint_states,
+      /arm_0/panda/torque_command, /arm_0/policy/action, /arm_0/controller/state); "" = the single-arm names.
   robot_model:
     type: string
     default_value: panda

@@ -36,6 +36,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from panda_common.arrays import clip
+
 from controller_node.action_spaces import ActionSpaceController, SpaceSpec
 from controller_node.config import ControllerConfig
 from controller_node.rmpflow import ObstacleAvoidanceRMPflow, RMPGains
@@ -127,12 +129,12 @@ class RMPController(ActionSpaceController):
         self._since_rmp += dt
         qdd = self._qdd
         limit = self.config.joint_velocity_limit
-        qd_r = np.clip(self._qd_d + qdd * dt, -limit, limit)
+        qd_r = clip(self._qd_d + qdd * dt, -limit, limit)
         q_r = self._q_d + qd_r * dt
         low, high = q_r < panda_limits.Q_MIN, q_r > panda_limits.Q_MAX
         # At a limit the reference stops there instead of pushing into it.
         qd_r[(low & (qd_r < 0)) | (high & (qd_r > 0))] = 0.0
-        self._q_d = np.clip(q_r, panda_limits.Q_MIN, panda_limits.Q_MAX)
+        self._q_d = clip(q_r, panda_limits.Q_MIN, panda_limits.Q_MAX)
         self._qd_d = qd_r
 
     @property

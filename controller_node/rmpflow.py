@@ -31,9 +31,11 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
+
 import pinocchio as pin
 
 from panda_common import panda_limits
+from panda_common.arrays import clip
 from panda_common.panda_model import TCP_FRAME, PandaKinematics
 
 
@@ -234,7 +236,7 @@ class JointLimitRMP:
 
     def potential_gradient(self, q: np.ndarray) -> np.ndarray:
         span = self.upper - self.lower
-        s = np.clip((q - self.lower) / span, self.s_margin, 1.0 - self.s_margin)
+        s = clip((q - self.lower) / span, self.s_margin, 1.0 - self.s_margin)
         return self.barrier * (-1.0 / s ** 2 + 1.0 / (1.0 - s) ** 2) / span
 
 

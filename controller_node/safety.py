@@ -25,9 +25,11 @@ first, so a ramp from rest drove the joint backwards.)
 from __future__ import annotations
 
 import numpy as np
+
 from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig, Synchronization
 
 from panda_common import panda_limits
+from panda_common.arrays import clip
 from panda_common.robot_models import RobotLimits, limits_for
 
 RATE_LIMITERS = ("ruckig", "libfranka")
@@ -41,7 +43,8 @@ def approach_velocity(error: np.ndarray, gain: float, max_acceleration: np.ndarr
     at half the acceleration limit, so the approach does not overshoot.
     """
     e = np.asarray(error, dtype=float)
-    return np.sign(e) * np.minimum(gain * np.abs(e), np.sqrt(np.asarray(max_acceleration) * np.abs(e)))
+    magnitude = np.abs(e)
+    return np.copysign(np.minimum(gain * magnitude, np.sqrt(max_acceleration * magnitude)), e)
 
 
 def lowpass_gain(dt: float, cutoff_hz: float) -> float:
@@ -109,7 +112,7 @@ class JointRateLimiter:
     def reset(self, position: np.ndarray, velocity: np.ndarray | None = None) -> None:
         self.position = np.array(position, dtype=float)
         v = np.zeros_like(self.position) if velocity is None else np.asarray(velocity, dtype=float)
-        self.velocity = np.clip(v, -self.max_velocity, self.max_velocity)
+        self.velocity = clip(v, -self.max_velocity, self.max_velocity)
         self.acceleration = np.zeros_like(self.position)
 
     def __call__(self, commanded_position: np.ndarray | None, dt: float,
@@ -129,10 +132,10 @@ class JointRateLimiter:
             raise ValueError("the rate limiter needs a commanded position or velocity")
         commanded_velocity = np.asarray(commanded_velocity, dtype=float)
         jerk = ((commanded_velocity - self.velocity) / dt - self.acceleration) / dt
-        acceleration = self.acceleration + np.clip(jerk, -j_max, j_max) * dt
+        acceleration = self.acceleration + clip(jerk, -j_max, j_max) * dt
         safe_max = np.minimum(j_max / a_max * (v_max - self.velocity), a_max)
         safe_min = np.maximum(j_max / a_max * (-v_max - self.velocity), -a_max)
-        acceleration = np.clip(acceleration, safe_min, safe_max)
+        acceleration = clip(acceleration, safe_min, safe_max)
         self.velocity = self.velocity + acceleration * dt
         self.acceleration = acceleration
         self.position = self.position + self.velocity * dt
@@ -178,7 +181,7 @@ class RuckigRateLimiter:
     def reset(self, position: np.ndarray, velocity: np.ndarray | None = None) -> None:
         self.position = np.array(position, dtype=float)
         v = np.zeros_like(self.position) if velocity is None else np.asarray(velocity, dtype=float)
-        self.velocity = np.clip(v, -self.max_velocity, self.max_velocity)
+        self.velocity = clip(v, -self.max_velocity, self.max_velocity)
         self.acceleration = np.zeros_like(self.position)
 
     def __call__(self, commanded_position: np.ndarray | None, dt: float,
@@ -204,7 +207,7 @@ class RuckigRateLimiter:
         inp.current_position = self.position.tolist()
         inp.current_velocity = self.velocity.tolist()
         inp.current_acceleration = self.acceleration.tolist()
-        inp.target_velocity = np.clip(velocity, -self.max_velocity, self.max_velocity).tolist()
+        inp.target_velocity = clip(velocity, -self.max_velocity, self.max_velocity).tolist()
         result = self._otg.update(inp, out)
         if result in (Result.Working, Result.Finished):
             self.position = np.array(out.new_position)
@@ -214,7 +217,7 @@ class RuckigRateLimiter:
             self.failures += 1
             fb = self._fallback
             fb.position, fb.velocity, fb.acceleration = self.position, self.velocity, self.acceleration
-            self.position, self.velocity = fb(None, min(dt, fb.max_dt), np.clip(velocity, -self.max_velocity, self.max_velocity))
+            self.position, self.velocity = fb(None, min(dt, fb.max_dt), clip(velocity, -self.max_velocity, self.max_velocity))
             self.acceleration = fb.acceleration.copy()
         return self.position.copy(), self.velocity.copy()
 
@@ -248,7 +251,7 @@ class TorqueLimiter:
         tau = np.asarray(tau, dtype=float)
         if self.rate_limit:
             step = self.max_rate * dt
-            tau = np.clip(tau, self.last - step, self.last + step)
-        tau = np.clip(tau, -self.max_torque, self.max_torque)
+            tau = clip(tau, self.last - step, self.last + step)
+        tau = clip(tau, -self.max_torque, self.max_torque)
         self.last = tau.copy()
         return tau

@@ -305,31 +305,38 @@ def summarise(pairs: dict[str, dict], tasks: list[str]) -> dict:
     return out
 
 
+def train_study(p: argparse.ArgumentParser, a: argparse.Namespace, specs: list) -> dict:
+    """The training half of a CuRe study (R1, R2): refuse run directories the study cannot use, then
+    train on Ray every run not trained to its budget (``--no-train``: none); the sweep's results."""
+    from policy_node.sweep import Sweep, summary
+
+    if a.device.startswith("cuda") and a.gpus_per_run <= 0:
+        p.error("--device cuda needs --gpus-per-run > 0 (a run sees the GPUs that Ray reserves for it)")
+    for spec in specs:
+        problem = unusable(a.runs / spec.name, spec_config(spec), spec.steps)
+        if problem:
+            p.error(problem)
+    if a.no_train:
+        return {}
+    # Runs trained before (by hand or by an earlier sweep) are kept as they are.
+    todo = [s for s in specs if not trained(a.runs / s.name, s.steps)]
+    try:
+        results = Sweep(todo, a.runs, address=a.ray_address, num_cpus=a.num_cpus).run()
+    except ValueError as e:
+        p.error(str(e))
+    print(summary(results), file=sys.stderr)
+    return results
+
+
 def run_study(p: argparse.ArgumentParser, a: argparse.Namespace, command: str) -> int:
     """Train the study's runs that did not finish on Ray, score every finished pair on the driver,
     write OUT.{md,csv,json,png}. Exit status 1 when a run failed or no pair finished."""
-    from policy_node.sweep import Sweep, summary
 
     a.tasks = a.tasks or list(TABLE_A2_TASKS)
     a.steps = a.steps if a.steps is not None else PRESETS[a.preset].total_env_steps
     if a.steps < 1 or a.episodes < 1:
         p.error("--steps and --episodes must be at least 1")
-    if a.device.startswith("cuda") and a.gpus_per_run <= 0:
-        p.error("--device cuda needs --gpus-per-run > 0 (a run sees the GPUs that Ray reserves for it)")
-    specs = study_specs(a)
-    for spec in specs:
-        problem = unusable(a.runs / spec.name, spec_config(spec), spec.steps)
-        if problem:
-            p.error(problem)
-    results = {}
-    if not a.no_train:
-        # Runs trained before (by hand or by an earlier sweep) are kept as they are.
-        todo = [s for s in specs if not trained(a.runs / s.name, s.steps)]
-        try:
-            results = Sweep(todo, a.runs, address=a.ray_address, num_cpus=a.num_cpus).run()
-        except ValueError as e:
-            p.error(str(e))
-        print(summary(results), file=sys.stderr)
+    results = train_study(p, a, study_specs(a))
     setup_torch(1)
     pairs, missing = {}, {}
     for task in a.tasks:

@@ -126,12 +126,9 @@ def run_franka_episode(params: dict[str, Any], out: Path, bag: Path, seed: int, 
     """One recorded episode of ``reach_franky`` with ``params`` ({node: {param: value}}); returns what the
     bridge reported (/sim/status at the end: commands applied and rejected, watchdog trips, and the
     /sim/events seen). RuntimeError when a node dies or the episode does not finish within ``timeout``."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
-
     from msg_defs.msg import BridgeStatus, EpisodeEvent, PolicyAction
     from panda_bringup.graph_cli import build_launcher
+    from panda_bringup.graph_observer import GraphObserver
     from panda_bringup.graph_profiles import write_params
     from panda_common import topics
 
@@ -139,11 +136,8 @@ def run_franka_episode(params: dict[str, Any], out: Path, bag: Path, seed: int, 
     launcher = build_launcher(argparse.Namespace(
         profile=PROFILE, params=params_file, on_exit="stop", max_restarts=0, seed=seed, sim_profile=None,
         record=bag, log_dir=out / "log", without=(), mode=None), echo=None)
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = Node("franka_episode_observer", context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
+    observer = GraphObserver("franka_episode_observer")
+    node = observer.node
     seen: dict[str, Any] = {"first_action": None, "actions": 0, "status": None, "events": []}
 
     def on_action(msg) -> None:
@@ -157,25 +151,12 @@ def run_franka_episode(params: dict[str, Any], out: Path, bag: Path, seed: int, 
     node.create_subscription(EpisodeEvent, topics.EPISODE_EVENTS.name,
                              lambda m: seen["events"].append((m.event, m.detail)),
                              topics.qos_for(topics.EPISODE_EVENTS))
-    deadline = time.monotonic() + timeout
-    launcher.start()
     try:
-        while True:
-            executor.spin_once(timeout_sec=0.05)
-            if not launcher.poll():
-                raise RuntimeError(f"a node died: {launcher.exit_codes}; logs in {launcher.log_dir}")
-            if seen["first_action"] is not None and time.monotonic() - seen["first_action"] >= episode_s:
-                break
-            if time.monotonic() > deadline:
-                raise RuntimeError(f"the episode did not finish in {timeout:.0f} s; logs in {launcher.log_dir}")
-        end = time.monotonic() + 1.5  # the recorder takes in the last messages; the last status arrives
-        while time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.05)
+        observer.run(launcher, lambda: seen["first_action"] is not None
+                     and time.monotonic() - seen["first_action"] >= episode_s, timeout)
+        observer.spin_for(1.5)  # the recorder takes in the last messages; the last status arrives
     finally:
-        launcher.shutdown()
-        executor.shutdown()
-        node.destroy_node()
-        context.try_shutdown()
+        observer.close(launcher)
     status = seen["status"]
     return {
         "seed": int(seed), "actions_seen": seen["actions"],

@@ -50,7 +50,7 @@ def build_launcher(args: argparse.Namespace, echo=print):
                         bag=args.record.resolve() if args.record else None,
                         without=tuple(getattr(args, "without", ()) or ()), mode=getattr(args, "mode", None))
     merged = write_params(params, Path(log_dir) / "params.yaml")
-    specs = [NodeSpec(name, [str(executable(name))]) for name in params]
+    specs = [NodeSpec(name, [str(executable(profile.executable_of(name)))]) for name in params]
     return GraphLauncher(specs, merged, log_dir, on_exit=args.on_exit, max_restarts=args.max_restarts,
                          echo=echo)
 

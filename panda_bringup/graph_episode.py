@@ -20,9 +20,6 @@ def run_graph_episode(profile: str, params: dict[str, Any], out: Path, bag: Path
 
     Raises RuntimeError when a node dies or the episode does not finish within ``timeout`` wall seconds.
     """
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
     from tqdm import tqdm
 
     from msg_defs.msg import PolicyAction
@@ -30,17 +27,15 @@ def run_graph_episode(profile: str, params: dict[str, Any], out: Path, bag: Path
     from panda_common import topics
     from panda_common.messages import stamp_s
     from panda_bringup.graph_cli import build_launcher
+    from panda_bringup.graph_observer import GraphObserver
     from panda_bringup.graph_profiles import write_params
 
     params_file = write_params(params, out / f"graph_{profile}.yaml")
     launcher = build_launcher(argparse.Namespace(
         profile=profile, params=params_file, on_exit="stop", max_restarts=0, seed=seed,
         sim_profile=sim_profile, record=bag, log_dir=out / "log", without=(), mode=mode), echo=None)
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = Node("graph_episode_progress", context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
+    observer = GraphObserver("graph_episode_progress")
+    node = observer.node
     state: dict[str, float | None] = {"now": 0.0, "first_action": None}
     node.create_subscription(Clock, topics.CLOCK_TOPIC.name,
                              lambda m: state.update(now=stamp_s(m.clock)),
@@ -50,27 +45,20 @@ def run_graph_episode(profile: str, params: dict[str, Any], out: Path, bag: Path
         lambda m: state["first_action"] is None and state.update(
             first_action=stamp_s(m.header.stamp)),
         topics.qos_for(topics.POLICY_ACTION))
-    deadline = time.monotonic() + timeout
-    launcher.start()
     try:
         with tqdm(total=round(episode_s, 2), unit="s sim", desc=desc, dynamic_ncols=True, mininterval=1.0,
                   disable=not progress) as bar:
             bar.set_postfix_str("starting the graph")
-            while time.monotonic() < deadline:
-                executor.spin_once(timeout_sec=0.1)
-                if not launcher.poll():
-                    raise RuntimeError(f"a node died: {launcher.exit_codes}; logs in {launcher.log_dir}")
-                if state["first_action"] is not None:
-                    done = min(episode_s, state["now"] - state["first_action"])
-                    bar.set_postfix_str(f"sim time {state['now']:.2f} s", refresh=False)
-                    bar.update(round(max(done, 0.0), 2) - bar.n)  # redraws at most once a second
-                    if done >= episode_s:
-                        break
-            else:
-                raise RuntimeError(f"the episode did not finish in {timeout:.0f} s; logs in {launcher.log_dir}")
+
+            def done() -> bool:
+                if state["first_action"] is None:
+                    return False
+                elapsed = min(episode_s, state["now"] - state["first_action"])
+                bar.set_postfix_str(f"sim time {state['now']:.2f} s", refresh=False)
+                bar.update(round(max(elapsed, 0.0), 2) - bar.n)  # redraws at most once a second
+                return elapsed >= episode_s
+
+            observer.run(launcher, done, timeout, period=0.1)
         time.sleep(1.5)  # let the recorder take in the last messages before it is stopped
     finally:
-        launcher.shutdown()
-        executor.shutdown()
-        node.destroy_node()
-        context.try_shutdown()
+        observer.close(launcher)

@@ -26,7 +26,14 @@ class Profile:
     nodes: tuple[str, ...]  # node names; each is also its executable's name
     task: str
     description: str
-    bridge: str = "sim_bridge"  # the robot's node: sim_bridge, or franka_bridge (a real arm, wall time)
+    bridge: str = "sim_bridge"  # the robot's node: sim_bridge, franka_bridge (a real arm, wall time) or lift_bridge
+    executables: tuple[str, ...] = ()  # per node its executable where it is not the node's name (several arms)
+
+    def executable_of(self, node: str) -> str:
+        """The executable that runs ``node`` (a recorder, not among the profile's nodes, runs itself)."""
+        if self.executables and node in self.nodes:
+            return self.executables[self.nodes.index(node)]
+        return node
 
 
 PROFILES: dict[str, Profile] = {
@@ -39,6 +46,12 @@ PROFILES: dict[str, Profile] = {
     "reach_franky": Profile("reach_franky", ("franka_bridge", "controller", "policy"), "reach",
                             "reach on an FR3 through libfranka (franka_bridge; tested on franky-sim only) with "
                             "the FR3 JV policy; wall time, the goal drawn by the policy", bridge="franka_bridge"),
+    "dual_lift_clas": Profile("dual_lift_clas", ("lift_bridge", "controller_0", "controller_1", "clas_agent_0",
+                                                 "clas_agent_1"), "dual-arm-lift",
+                              "two Pandas lift the pot with the CLAS policy, decentralised: one bridge hosting both "
+                              "arms, a JV controller and a CLAS agent per arm under /arm_<i>; lockstep sim time",
+                              bridge="lift_bridge", executables=("lift_bridge", "controller", "controller",
+                                                                 "clas_agent", "clas_agent")),
 }
 
 RECORDER = "bag_recorder"
@@ -86,6 +99,8 @@ def run_params(profile: Profile, base: dict[str, Any], seed: int | None = None,
     """
     if profile.bridge == "franka_bridge":
         return franka_run_params(profile, base, seed, sim_profile, bag, without, mode)
+    if profile.bridge == "lift_bridge":
+        return lift_run_params(profile, base, seed, sim_profile, bag, without, mode)
     unknown = [n for n in without if n not in profile.nodes]
     if unknown or "sim_bridge" in without:
         raise ValueError(f"cannot leave out {unknown or ['sim_bridge']} of profile {profile.name}")
@@ -181,6 +196,67 @@ def franka_run_params(profile: Profile, base: dict[str, Any], seed: int | None =
         nodes.append(RECORDER)
     for node in nodes:
         schema_for(node).config({k: v for k, v in params[node].items() if k != "use_sim_time"})
+    return {node: params[node] for node in nodes}
+
+
+def lift_run_params(profile: Profile, base: dict[str, Any], seed: int | None = None,
+                    sim_profile: str | None = None, bag: Path | None = None,
+                    without: tuple[str, ...] = (), mode: str | None = None) -> dict[str, Any]:
+    """The merged parameters of a multi-arm lifting run (``lift_bridge``): arm i's controller and agent under
+    the namespace ``arm_<i>``, agent i as agent i of the export, every controller in the space and at the rate
+    the CLAS policy acts in (JV at 20 Hz, clas.decentralised.CONTROLLER_BASE's velocity bound, the safety
+    layer on), lockstep with the policy barrier. The agents take no /clock: they act on their joint states'
+    stamps, so they subscribe to nothing but their own arm's joint states and the pot's pose."""
+    from clas.decentralised import CONTROLLER_BASE
+
+    if sim_profile not in (None, "nominal"):
+        raise ValueError(f"profile {profile.name}: the lifting scene has the nominal robot only, got {sim_profile!r}")
+    if mode not in (None, "lockstep"):
+        raise ValueError(f"profile {profile.name} runs lockstep only, got mode {mode!r}")
+    if bag is not None:
+        raise ValueError(f"profile {profile.name}: recording is not supported (the recorder knows the single-arm "
+                         f"topics)")
+    unknown = [n for n in without if n not in profile.nodes]
+    if unknown or profile.bridge in without:
+        raise ValueError(f"cannot leave out {unknown or [profile.bridge]} of profile {profile.name}")
+    missing = [n for n in profile.nodes if n not in base and WILDCARD not in base]
+    if missing:
+        raise ValueError(f"profile {profile.name}: the params file has no section for {missing}")
+    params = {node: node_section(base, node) for node in profile.nodes}
+    bridge = params[profile.bridge]
+    if bridge.get("scene", profile.task) != profile.task:
+        raise ValueError(f"profile {profile.name} needs {profile.bridge} scene {profile.task}, got {bridge['scene']}")
+    bridge["scene"] = profile.task
+    if seed is not None:
+        bridge["seed"] = int(seed)
+    # The controller the ROS-free measurement chose (clas.decentralised.CONTROLLER_BASE, ControllerConfig names:
+    # its "safety" is the node's "safety_layer").
+    # The safety layer is on as deployed unless the params file turns it off (clas_lift_graph
+    # --no-safety-layer: what the policy met in training, for comparison); the rest is fixed.
+    fixed = {"action_space": "JV", "mode": "lockstep", "policy_rate": 20.0, "lockstep_policy_barrier": True,
+             **{k: v for k, v in CONTROLLER_BASE.items() if k != "safety"}}
+    for node in profile.nodes:
+        kind, _, index = node.rpartition("_")
+        if kind not in ("controller", "clas_agent"):
+            continue
+        section, ns = params[node], f"arm_{int(index)}"
+        if section.get("arm_namespace", ns) != ns:
+            raise ValueError(f"{node} must run under {ns}, the params file sets {section['arm_namespace']!r}")
+        section["arm_namespace"] = ns
+        if kind == "clas_agent":
+            section["agent"] = int(index)
+            continue
+        for key, value in fixed.items():
+            if key in section and section[key] != value:
+                raise ValueError(f"{node}: the CLAS policy needs {key} {value!r}, the params file sets {section[key]!r}")
+            # A copy per node: one list shared by two sections is written as a YAML alias, which rcl refuses.
+            section[key] = list(value) if isinstance(value, list) else value
+        section.setdefault("safety_layer", CONTROLLER_BASE["safety"])
+        section["use_sim_time"] = True
+    nodes = [n for n in profile.nodes if n not in without]
+    for node in nodes:
+        schema_for(profile.executable_of(node)).config(
+            {k: v for k, v in params[node].items() if k != "use_sim_time"})
     return {node: params[node] for node in nodes}
 
 

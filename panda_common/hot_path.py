@@ -14,10 +14,19 @@ QoS), so the graph shows it under the node as any other.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 # The GIL switch interval of a process with a hot-path thread: a waking thread waits for the GIL up
 # to one interval while another thread runs Python (CPython's default, 5 ms, is five 1 kHz periods).
 SWITCH_INTERVAL = 2e-4
+
+
+def locked(lock, callback: Callable[..., None]) -> Callable[..., None]:
+    """``callback`` run under ``lock``: the executor's callbacks of a node whose hot-path thread shares its state."""
+    def run(*args) -> None:
+        with lock:
+            callback(*args)
+    return run
 
 
 class RawTake:
@@ -41,6 +50,7 @@ class RawTake:
         self._waitset = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
         self.poll = bool(poll)
         self.taken = 0
+        self.source_ns = 0  # the publisher's wall-clock stamp (ns) of the message taken last
 
     def take(self) -> bytes | None:
         """The oldest queued message as CDR bytes, or None if none is queued."""
@@ -49,6 +59,7 @@ class RawTake:
         if got is None:
             return None
         self.taken += 1
+        self.source_ns = got[1]["source_timestamp"]
         return got[0]
 
     def wait(self, timeout: float) -> bytes | None:
@@ -92,13 +103,18 @@ class TakeThread:
     ``decode(bytes)`` raises ValueError on a malformed message, which goes to ``on_error(error)``
     instead; both ``on_message(decoded)`` and ``on_error`` run under ``lock``, the lock the node's
     executor callbacks take too. ``stop()`` ends the thread and destroys the subscription.
+
+    With ``drain``, every queued message is taken before any is handed on, and ``on_message(decoded,
+    newest)`` learns whether it is the newest: a node acting on the latest state only (older ones are
+    steps the sim has gone past) still sees each of them.
     """
 
-    def __init__(self, take: RawTake, decode, on_message, on_error, lock, name: str) -> None:
+    def __init__(self, take: RawTake, decode, on_message, on_error, lock, name: str, drain: bool = False) -> None:
         import threading
 
         self.take = take
         self._decode, self._on_message, self._on_error, self._lock = decode, on_message, on_error, lock
+        self._drain = drain
         self._running = False
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
 
@@ -117,11 +133,18 @@ class TakeThread:
             data = self.take.wait(0.05)
             if data is None:
                 continue
-            try:
-                decoded = self._decode(data)
-            except ValueError as error:
+            batch = [data]
+            while self._drain and (more := self.take.take()) is not None:
+                batch.append(more)
+            for k, raw in enumerate(batch):
+                try:
+                    decoded = self._decode(raw)
+                except ValueError as error:
+                    with self._lock:
+                        self._on_error(error)
+                    continue
                 with self._lock:
-                    self._on_error(error)
-                continue
-            with self._lock:
-                self._on_message(decoded)
+                    if self._drain:
+                        self._on_message(decoded, k == len(batch) - 1)
+                    else:
+                        self._on_message(decoded)

@@ -50,6 +50,8 @@ SCHEMAS: dict[str, tuple[str, str]] = {
     "vae_encoder": ("vae_encoder_node/parameters.yaml", "vae_encoder_node/config/vae_encoder.yaml"),
     "bag_recorder": ("bags/recorder_parameters.yaml", "bags/config/bag_recorder.yaml"),
     "bag_replay": ("bags/replay_parameters.yaml", "bags/config/bag_replay.yaml"),
+    "lift_bridge": ("sim_bridge/lift_bridge_parameters.yaml", "sim_bridge/config/lift_bridge.yaml"),
+    "clas_agent": ("clas/agent_parameters.yaml", "clas/config/clas_agent.yaml"),
 }
 DOCS = "docs/parameters.md"
 WILDCARD = "/**"  # a params file section that applies to every node

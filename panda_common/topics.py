@@ -7,6 +7,8 @@ ROS-free cores import this module too.
 """
 from __future__ import annotations
 
+import dataclasses
+import re
 from dataclasses import dataclass
 
 # Sensor streams: best effort, keep last 5 (rclpy's qos_profile_sensor_data).
@@ -61,11 +63,45 @@ LATENT_STATE = Topic("/perception/latent", "msg_defs/msg/LatentState", SENSOR,
 FRANKA_STATUS = Topic("/franka/status", "diagnostic_msgs/msg/DiagnosticStatus", STATUS,
                       "franka_bridge: bridge state, robot mode, libfranka's command success rate, last error")
 
+# The multi-arm lifting graph (sim_bridge.lift_node, clas.agent_node): o_c of CLAS, the pot's pose, for
+# every agent; its ground truth for evaluation. Each arm's own topics are the single-arm ones under its
+# namespace (:func:`in_namespace`).
+POT_POSE = Topic("/pot/pose", "geometry_msgs/msg/PoseStamped", SENSOR,
+                 "lifting scenes: pot pose (bottom-face centre) in the world frame, the agents' shared o_c")
+GT_POT_POSE = Topic("/sim/ground_truth/pot_pose", "geometry_msgs/msg/PoseStamped", SENSOR,
+                    "evaluation only, lifting scenes: pot pose in the world frame")
+# The topics every arm of a multi-arm graph has under its namespace.
+ARM_TOPICS: tuple[Topic, ...] = (JOINT_STATES, TORQUE_COMMAND, POLICY_ACTION, CONTROLLER_STATE)
+
 ALL_TOPICS: tuple[Topic, ...] = (
     JOINT_STATES, TORQUE_COMMAND, CAMERA_IMAGE, CAMERA_INFO, CLOCK_TOPIC, BRIDGE_STATUS,
     EPISODE_EVENTS, GT_EE_POSE, GT_OBJECT_POSE, GOAL, POLICY_ACTION, CONTROLLER_STATE,
-    TRACKED_OBJECT, OBJECT_POSITION, LATENT_STATE, FRANKA_STATUS,
+    TRACKED_OBJECT, OBJECT_POSITION, LATENT_STATE, FRANKA_STATUS, POT_POSE, GT_POT_POSE,
 )
+
+_NAMESPACE = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
+
+
+def arm_namespace(index: int) -> str:
+    """The namespace of arm ``index`` of a multi-arm graph: ``arm_<index>``."""
+    if not (isinstance(index, int) and index >= 0):
+        raise ValueError(f"an arm index is an integer >= 0, got {index!r}")
+    return f"arm_{index}"
+
+
+def in_namespace(topic: Topic, namespace: str) -> Topic:
+    """``topic`` under ``namespace`` (``arm_0`` or ``/arm_0``: ``/arm_0/joint_states``); "" leaves it as it is.
+
+    Names stay absolute: the namespace is put into the name here, once, not by ROS's node namespace,
+    so a node's own namespace (or a remapping) still never changes what it talks to."""
+    ns = namespace.strip("/")
+    if not ns:
+        return topic
+    if not all(_NAMESPACE.fullmatch(part) for part in ns.split("/")):
+        raise ValueError(f"namespace {namespace!r}: each part must be a letter followed by letters, digits "
+                         f"or underscores")
+    return dataclasses.replace(topic, name=f"/{ns}{topic.name}")
+
 
 RESET_SERVICE = "/sim/reset"  # msg_defs/srv/ResetEpisode
 # franka_bridge: libfranka's automatic error recovery (std_srvs/srv/Trigger); never called by the graph.

@@ -44,6 +44,8 @@ def train_main(argv: list[str] | None = None) -> int:
     p.add_argument("--ppo", nargs="+", default=[], metavar="NAME=VALUE",
                    help="override PPO hyperparameters (training.PPO_HYPERPARAMETERS), e.g. gamma=0.99")
     p.add_argument("--checkpoint-every", type=int, default=50_000, help="env steps between checkpoints")
+    p.add_argument("--log-std-init", type=float, default=None,
+                   help="initial log std of PPO's Gaussian policy (default: training.POLICY_KWARGS' -1.0)")
     p.add_argument("--robot-model", choices=("panda", "fr3"), default="panda",
                    help="the simulated arm (fr3: reach only; run dir runs/policy/fr3/<task>/<space>/seed<k>)")
     args = p.parse_args(argv)
@@ -79,7 +81,8 @@ def train_main(argv: list[str] | None = None) -> int:
                          control_hz=args.control_hz, profile=args.profile, threads=args.threads,
                          box_orientation=args.box_orientation, resume=args.resume, ppo=ppo,
                          init=str(args.init) if args.init else "", checkpoint_every=args.checkpoint_every,
-                         env_kwargs=env_kwargs, robot_model=args.robot_model)
+                         env_kwargs=env_kwargs, robot_model=args.robot_model,
+                         **({} if args.log_std_init is None else {"log_std_init": args.log_std_init}))
     out = args.out or (run_dir(args.task, args.space, args.seed) if args.robot_model == "panda" else
                        run_dir(args.task, args.space, args.seed, runs=RUNS / args.robot_model))
     command = "policy_train " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))

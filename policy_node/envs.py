@@ -52,7 +52,8 @@ the table and the soft contact gives way (measured: 3,400 m/s, the box flung
 15 m), so the episode stops rather than learn from an exploded scene. As every
 step's reward is positive, losing the rest of the episode is the penalty.
 ``max_episode_steps`` defaults to 200 for reach (3.3 s; the arm needs < 2 s)
-and 400 for push (6.7 s, Table B.1's episode length).
+and 400 for push (6.7 s; our choice: chapter 6 gives no episode length, and Table B.1's
+400 is chapter 7's TD3 table, docs/deviations.md).
 Success, checked on the final step (``info["is_success"]``):
 reach: TCP within ``success_radius`` (5 cm) of the goal;
 push: box centre within ``success_radius`` (5 cm, on the table plane) of its goal.

@@ -76,7 +76,7 @@ def _make_node():
     from msg_defs.msg import LatentState, PolicyAction
     from panda_common.tasks.observation import box_yaw
     from panda_common import panda_limits, raw_cdr, sim_clock
-    from panda_common.hot_path import RawTake, TakeThread
+    from panda_common.hot_path import RawTake, TakeThread, locked
     from panda_common.topics import (GOAL, GT_OBJECT_POSE, JOINT_STATES, LATENT_STATE, OBJECT_POSITION,
                                    POLICY_ACTION, WORLD_FRAME, qos_for)
 
@@ -130,16 +130,16 @@ def _make_node():
                                        f"distribution: {' '.join(f'{v:.3f}' for v in self._goal)}; "
                                        f"published on {GOAL.name} once a second")
             else:
-                self.create_subscription(PointStamped, GOAL.name, self._locked(self.on_goal), qos_for(GOAL))
+                self.create_subscription(PointStamped, GOAL.name, locked(self.lock, self.on_goal), qos_for(GOAL))
             if self.runtime.needs_object:
                 if self.config.object_source == "tracker":
-                    self.create_subscription(PointStamped, OBJECT_POSITION.name, self._locked(self.on_object_point),
+                    self.create_subscription(PointStamped, OBJECT_POSITION.name, locked(self.lock, self.on_object_point),
                                              qos_for(OBJECT_POSITION))
                 else:
-                    self.create_subscription(PoseStamped, GT_OBJECT_POSE.name, self._locked(self.on_object_pose),
+                    self.create_subscription(PoseStamped, GT_OBJECT_POSE.name, locked(self.lock, self.on_object_pose),
                                              qos_for(GT_OBJECT_POSE))
             if self.task == "obstacle":
-                self.create_subscription(LatentState, LATENT_STATE.name, self._locked(self.on_latent),
+                self.create_subscription(LatentState, LATENT_STATE.name, locked(self.lock, self.on_latent),
                                          qos_for(LATENT_STATE))
             self.rate = rate
             self._last_step = None
@@ -148,11 +148,11 @@ def _make_node():
             # advances in wall time (rclpy's sim-time timer skips periods under load);
             # the timer then only covers what no joint state triggers (stale inputs).
             self._state_stamp = 0.0
-            self.create_timer(1.0 / rate, self._locked(self.on_timer))
+            self.create_timer(1.0 / rate, locked(self.lock, self.on_timer))
             if self.frame_sync is not None:
                 # Wall time: sim time stands still while the step waits for its latent.
                 from rclpy.clock import Clock, ClockType
-                self.create_timer(wait_timeout / 4, self._locked(self._on_frame_wait),
+                self.create_timer(wait_timeout / 4, locked(self.lock, self._on_frame_wait),
                                   clock=Clock(clock_type=ClockType.STEADY_TIME))
             info = self.runtime.info
             if self.task == "obstacle":
@@ -163,12 +163,6 @@ def _make_node():
                         f"observation {self.runtime.spec.name} v{self.runtime.spec.version}")
             self.get_logger().info(f"policy {self.config.policy_path}: {what}; "
                                    f"publishing {POLICY_ACTION.name} at {rate:g} Hz")
-
-        def _locked(self, callback):
-            def run(*args) -> None:
-                with self.lock:
-                    callback(*args)
-            return run
 
         def start(self) -> None:
             self._joint_states.start()

@@ -68,6 +68,12 @@ class TrainConfig:
     ppo: dict = field(default_factory=dict)  # overrides of PPO_HYPERPARAMETERS
     env_kwargs: dict = field(default_factory=dict)
     robot_model: str = "panda"
+    # PPO's initial log std of the Gaussian policy (POLICY_KWARGS' -1.0 unless set): its exploration
+    # in action units, i.e. ~0.37 of a space's half range per policy step.
+    log_std_init: float = POLICY_KWARGS["log_std_init"]
+
+    def policy_kwargs(self) -> dict:
+        return {**POLICY_KWARGS, "log_std_init": float(self.log_std_init)}
 
     def env_settings(self) -> dict:
         settings = dict(task=self.task, action_space=self.action_space, control_hz=self.control_hz,
@@ -151,7 +157,7 @@ def train(config: TrainConfig, out_dir: Path, command: str = "") -> Path:
                          **{**PPO_HYPERPARAMETERS, **config.ppo})
     else:
         model = PPO("MlpPolicy", env, seed=config.seed, verbose=0, device="cpu",
-                    policy_kwargs=POLICY_KWARGS, **{**PPO_HYPERPARAMETERS, **config.ppo})
+                    policy_kwargs=config.policy_kwargs(), **{**PPO_HYPERPARAMETERS, **config.ppo})
     model.set_logger(configure(str(out_dir), ["csv", "tensorboard"]))
     origin = _origin(config.init) if config.init else None
     if previous is None:
@@ -190,7 +196,7 @@ def training_record(config: TrainConfig, env, steps: int, wall: float, command: 
         "task": config.task, "action_space": config.action_space, "seed": config.seed,
         "steps": int(steps), "control_hz": config.control_hz, "profile": config.profile,
         "observation_spec": spec.describe(), "ppo": {**PPO_HYPERPARAMETERS, **config.ppo},
-        "policy_kwargs": POLICY_KWARGS,
+        "policy_kwargs": config.policy_kwargs(),
         # What the controller must run for this policy (the graph and the evaluation apply it).
         "controller_config": {"velocity_scale": float(controller.config.velocity_scale)},
         "robot_rate_limit": bool(env.get_attr("robot_rate_limit")[0]),

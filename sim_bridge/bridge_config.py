@@ -21,6 +21,7 @@ class BridgeConfig:
     robot_model: str = _DEFAULTS["robot_model"]
     seed: int = _DEFAULTS["seed"]
     n_obstacles: int = _DEFAULTS["n_obstacles"]
+    obstacle_layout: str = _DEFAULTS["obstacle_layout"]
     mode: str = _DEFAULTS["mode"]
     camera_rate: float = _DEFAULTS["camera_rate"]
     image_width: int = _DEFAULTS["image_width"]

@@ -42,13 +42,14 @@ class BridgeCore:
                  n_obstacles: int = 1,
                  watchdog_period: float = DEFAULT_WATCHDOG_PERIOD,
                  brake_damping: tuple[float, ...] = DEFAULT_BRAKE_DAMPING, torque_rate_limit: bool = True,
-                 mujoco_timestep: float | None = None, robot_model: str = "panda") -> None:
+                 mujoco_timestep: float | None = None, robot_model: str = "panda",
+                 obstacle_layout: str = "centred") -> None:
         self.profile = profile
         self.robot_model = robot_model
-        self.n_obstacles = n_obstacles
+        self.n_obstacles, self.obstacle_layout = n_obstacles, obstacle_layout
         self.mujoco_timestep = mujoco_timestep
         self.sim = PandaSim(task, seed, profile=profile, n_obstacles=n_obstacles, mujoco_timestep=mujoco_timestep,
-                            robot_model=robot_model)
+                            robot_model=robot_model, obstacle_layout=obstacle_layout)
         self.robot = RobotSide(watchdog_period, brake_damping, PHYSICS_DT, torque_rate_limit, limits=self.sim.limits)
         self.counters = Counters()
         self._fresh = False
@@ -105,7 +106,7 @@ class BridgeCore:
             # Build first: a bad task raises here and leaves the running scene untouched.
             new = PandaSim(task, 0 if seed is None else seed, profile=self.profile,
                            n_obstacles=self.n_obstacles, mujoco_timestep=self.mujoco_timestep,
-                           robot_model=self.robot_model)
+                           robot_model=self.robot_model, obstacle_layout=self.obstacle_layout)
             self.sim.close()
             self.sim = new
             episode = new.episode

@@ -38,6 +38,7 @@ class _Snapshot:
     qpos: np.ndarray
     mocap_pos: np.ndarray
     mocap_quat: np.ndarray
+    model_version: int = 0
 
 
 def main(args: list[str] | None = None) -> int:
@@ -79,7 +80,8 @@ def _node_class():
             self.cfg = self._read_parameters()
             c = self.cfg
             self.core = BridgeCore(c.task, c.profile, c.seed, c.n_obstacles, c.watchdog_period,
-                                   tuple(c.brake_damping), robot_model=c.robot_model)
+                                   tuple(c.brake_damping), robot_model=c.robot_model,
+                                   obstacle_layout=c.obstacle_layout)
             self.lock = threading.Lock()  # the core is shared by callbacks and the realtime loop
             self.pub_joint = self._pub(JointState, topics.JOINT_STATES)
             self.pub_clock = self._pub(Clock, topics.CLOCK_TOPIC)
@@ -376,7 +378,7 @@ def _node_class():
         def _snapshot(self) -> None:
             sim = self.core.sim
             snap = _Snapshot(self._sim_ns(), sim.model, sim.data.qpos.copy(), sim.data.mocap_pos.copy(),
-                             sim.data.mocap_quat.copy())
+                             sim.data.mocap_quat.copy(), sim.model_version)
             if self.cfg.mode == "lockstep":
                 # Sim time waits for the camera as for any other node: every frame is rendered,
                 # so a lockstep run's images do not depend on the machine's load.
@@ -421,7 +423,8 @@ def _node_class():
                         k = intrinsics(model, w, h, CAMERA)
                         info.k = [float(v) for v in k.reshape(-1)]
                         info.p = [k[0, 0], 0.0, k[0, 2], 0.0, 0.0, k[1, 1], k[1, 2], 0.0, 0.0, 0.0, 1.0, 0.0]
-                    renderer.render(snap.model, snap.stamp_ns, snap.qpos, snap.mocap_pos, snap.mocap_quat)
+                    renderer.render(snap.model, snap.stamp_ns, snap.qpos, snap.mocap_pos, snap.mocap_quat,
+                                    snap.model_version)
                     frame = None
                     while self._running and frame is None:
                         frame = renderer.frame(0.1)

@@ -6,6 +6,22 @@ segment from the start TCP position to the goal, and further obstacles lie
 near that segment, so that the straight-line reach collides and the policy
 has to go around. Every reset re-samples each obstacle's kind, pose, size and
 colour. Sizes follow MuJoCo's half-size convention.
+
+Layouts of the first obstacle (``layout``):
+
+- ``centred``: its centre within half its inner radius of the straight segment, in any direction
+  across it. Every detour passes it, whichever side it takes, so the side need not be seen: a
+  blind policy (the latent zeroed or another episode's) does almost as well as a seeing one
+  (docs/results.md, issue 25).
+- ``offset``: its centre ``OFFSET_RANGE`` (m, beyond its inner radius) off the segment, in a
+  uniformly random direction across it: the straight reach still hits it (the hand reaches
+  ~5 cm to either side of the TCP), the short way round is the side away from the offset, and a
+  detour to the other side must be wider by twice the offset. Which side is short can only be
+  read from the camera, but one detour wide enough still clears most of these obstacles
+  (``policy_node.obstacle.blind`` measures what a blind policy can do: docs/results.md).
+- ``offset_large``: ``offset`` with every size range doubled (spheres of 6-11 cm radius, cuboids of
+  10-20 cm sides, cylinders of 4-8 cm radius): one elbow detour that clears every obstacle of
+  ``offset`` also hits these when they are offset its way (docs/results.md: blind and seeing).
 """
 from __future__ import annotations
 
@@ -29,6 +45,11 @@ SEGMENT_FRACTION_RANGE = (0.3, 0.75)
 START_CLEARANCE = 0.08  # m between an obstacle's bounding sphere and the start TCP (the hand is ~0.1 m wide)
 GOAL_CLEARANCE = 0.04  # m between an obstacle's bounding sphere and the goal
 TABLE_CLEARANCE = 0.01  # m between an obstacle's bounding sphere and the table top
+LAYOUTS = ("centred", "offset", "offset_large")
+SIZE_SCALE = {"centred": 1.0, "offset": 1.0, "offset_large": 2.0}  # of the size ranges (a cylinder's half-height stays)
+# The offset layout: the first obstacle's surface (its inner radius) this far past the segment, so
+# that the hand (fingers ~5 cm to either side of the TCP) on the straight segment still hits it.
+OFFSET_RANGE = (0.0, 0.03)  # m
 
 
 @dataclass
@@ -56,12 +77,12 @@ def bounding_radius(kind: str, size: np.ndarray) -> float:
     return float(np.hypot(size[0], size[1]))
 
 
-def _sample_size(rng: np.random.Generator, kind: str) -> np.ndarray:
+def _sample_size(rng: np.random.Generator, kind: str, scale: float = 1.0) -> np.ndarray:
     if kind == "cuboid":
-        return rng.uniform(*CUBOID_HALF_RANGE, size=3)
+        return scale * rng.uniform(*CUBOID_HALF_RANGE, size=3)
     if kind == "sphere":
-        return np.array([rng.uniform(*SPHERE_RADIUS_RANGE)])
-    return np.array([rng.uniform(*CYLINDER_RADIUS_RANGE), rng.uniform(*CYLINDER_HALF_HEIGHT_RANGE)])
+        return np.array([scale * rng.uniform(*SPHERE_RADIUS_RANGE)])
+    return np.array([scale * rng.uniform(*CYLINDER_RADIUS_RANGE), rng.uniform(*CYLINDER_HALF_HEIGHT_RANGE)])
 
 
 def _sample_colour(rng: np.random.Generator) -> np.ndarray:
@@ -75,8 +96,11 @@ def _inner_radius(kind: str, size: np.ndarray) -> float:
 
 
 def sample_obstacles(rng: np.random.Generator, start: np.ndarray, goal: np.ndarray, n: int,
-                     max_tries: int = 500) -> list[Obstacle] | None:
-    """n obstacles between ``start`` and ``goal``, or None if none fit (the caller samples again)."""
+                     max_tries: int = 500, layout: str = "centred") -> list[Obstacle] | None:
+    """n obstacles between ``start`` and ``goal``, or None if none fit (the caller samples again).
+    ``layout``: where the first one sits across the segment (module docstring)."""
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout must be one of {', '.join(LAYOUTS)}, got {layout!r}")
     axis = goal - start
     length = float(np.linalg.norm(axis))
     axis = axis / length
@@ -90,14 +114,19 @@ def sample_obstacles(rng: np.random.Generator, start: np.ndarray, goal: np.ndarr
         if len(placed) == n:
             return placed
         kind = KINDS[rng.integers(len(KINDS))]
-        size = _sample_size(rng, kind)
+        size = _sample_size(rng, kind, SIZE_SCALE[layout])
         rb = bounding_radius(kind, size)
         t = rng.uniform(*SEGMENT_FRACTION_RANGE)
-        # The first obstacle blocks the straight line (offset within its inner
-        # radius); the others sit near the path, blocking the obvious detours.
-        reach = 0.5 * _inner_radius(kind, size) if not placed else 1.5 * rb
+        # The first obstacle blocks the straight line (where, by the layout); the others sit near
+        # the path, blocking the obvious detours.
+        if placed:
+            distance = rng.uniform(0, 1.5 * rb)
+        elif layout == "centred":
+            distance = rng.uniform(0, 0.5 * _inner_radius(kind, size))
+        else:
+            distance = _inner_radius(kind, size) + rng.uniform(*OFFSET_RANGE)
         angle = rng.uniform(0, 2 * np.pi)
-        offset = rng.uniform(0, reach) * (np.cos(angle) * side + np.sin(angle) * up)
+        offset = distance * (np.cos(angle) * side + np.sin(angle) * up)
         centre = start + t * length * axis + offset
         if (np.linalg.norm(centre - start) < rb + START_CLEARANCE
                 or np.linalg.norm(centre - goal) < rb + GOAL_CLEARANCE

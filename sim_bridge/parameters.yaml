@@ -34,6 +34,14 @@ sim_bridge:
     description: Obstacles of the obstacle task.
     validation:
       bounds<>: [1, 3]
+  obstacle_layout:
+    type: string
+    default_value: centred
+    description: >-
+      Where the obstacle task's first obstacle sits (sim_bridge/obstacles.py): on the straight start-goal
+      segment (centred), beside it to a random side (offset), or beside it and twice the size (offset_large).
+    validation:
+      one_of<>: [[centred, offset, offset_large]]
   mode:
     type: string
     default_value: lockstep

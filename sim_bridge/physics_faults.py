@@ -82,8 +82,9 @@ class PhysicsMonitor:
 
     def check(self, data: mujoco.MjData, expected_time: float, last_good_time: float) -> PhysicsFault | None:
         """The first fault found in ``data`` after a step that should have ended at ``expected_time``."""
+        # Every 1 ms step of the bridge runs this: ndarray methods, not numpy's slower module functions.
         counts = data.warning.number
-        if np.any(counts > self._seen):
+        if (counts != self._seen).any():  # the counters only grow between resets
             new = np.flatnonzero(counts > self._seen)
             self._seen = np.array(counts, dtype=int)
             watched = [WATCHED_WARNINGS[int(w)] for w in new if int(w) in WATCHED_WARNINGS]
@@ -93,13 +94,13 @@ class PhysicsMonitor:
             return PhysicsFault("time_jump", f"sim time went to {data.time:.4f} s instead of {expected_time:.4f} s",
                                 last_good_time)
         speed = np.abs(data.qvel)
-        if not np.all(speed <= self._limits):  # NaN fails the comparison too
-            if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))):
+        if not (speed <= self._limits).all():  # NaN fails the comparison too
+            if not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()):
                 return PhysicsFault("non_finite", "non-finite position or velocity", last_good_time)
             dof = int(np.argmax(speed / self._limits))
             joint = max((adr, name) for name, adr in self._names if adr <= dof)[1]
             return PhysicsFault("speed", f"{joint} (DOF {dof}) at {speed[dof]:.1f}, above the bound "
                                 f"{self._limits[dof]:g} (m/s or rad/s)", last_good_time)
-        if not np.all(np.isfinite(data.qpos)):
+        if not np.isfinite(data.qpos).all():
             return PhysicsFault("non_finite", "non-finite position", last_good_time)
         return None

@@ -77,13 +77,16 @@ class RenderProcess:
                                         name="sim_bridge_camera", daemon=True)
         self._process.start()
         child.close()
-        self._model = None
+        self._model: tuple[object, int] | None = None
 
     def render(self, model, stamp_ns: int, qpos: np.ndarray, mocap_pos: np.ndarray,
-               mocap_quat: np.ndarray) -> None:
-        if model is not self._model:
+               mocap_quat: np.ndarray, model_version: int = 0) -> None:
+        """``model_version``: the scene's count of changes to the model itself (``PandaSim.model_version``:
+        the obstacle scene writes each episode's obstacle sizes and colours into it); the worker gets
+        a fresh copy when it or the model changes."""
+        if self._model is None or model is not self._model[0] or model_version != self._model[1]:
             self._conn.send(("model", model))  # MjModel pickles (a new scene after a task change)
-            self._model = model
+            self._model = (model, model_version)
         self._conn.send(("state", (stamp_ns, qpos, mocap_pos, mocap_quat)))
 
     def frame(self, timeout: float) -> Frame | None:

@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from panda_common.arrays import clip
+
 from panda_common.robot_models import RobotLimits, limits_for
 
 DEFAULT_WATCHDOG_PERIOD = 0.020  # s
@@ -95,12 +97,12 @@ class RobotSide:
         if tau.shape != (self.limits.n_joints,):
             self.commands_rejected += 1
             return f"expected {self.limits.n_joints} joint torques, got {tau.size}"
-        if not np.all(np.isfinite(tau)):
+        if not np.isfinite(tau).all():
             self.commands_rejected += 1
             bad = [self.limits.joint_names[i] for i in np.flatnonzero(~np.isfinite(tau))]
             return f"non-finite torque (NaN/Inf) for {', '.join(bad)}"
         self._command = tau
-        self._target = np.clip(tau, -self.limits.tau_max, self.limits.tau_max)
+        self._target = clip(tau, -self.limits.tau_max, self.limits.tau_max)
         self._settled = False
         self._last_valid_time = time
         self.commands_applied += 1
@@ -124,7 +126,7 @@ class RobotSide:
         if self.braking:
             # Braking is not rate limited: the real robot's brakes engage at once.
             target = -self.brake_damping * np.asarray(qd, dtype=float)
-            self._output = np.clip(target, -self.limits.tau_max, self.limits.tau_max)
+            self._output = clip(target, -self.limits.tau_max, self.limits.tau_max)
             self._settled = False
         elif not self._settled:
             # Training runs this every 1 ms step: skip the arithmetic once the target is reached.

@@ -90,7 +90,8 @@ class PandaSim:
 
     ``profile``: "nominal" (the training simulator) or "gap" (the stand-in for
     the real robot), or a :class:`~sim_bridge.profiles.DynamicsProfile`.
-    ``n_obstacles``: 1 to 3, used by the ``obstacle`` task only. ``mujoco_timestep``: MuJoCo's
+    ``n_obstacles``: 1 to 3, and ``obstacle_layout`` (:data:`sim_bridge.obstacles.LAYOUTS`), used
+    by the ``obstacle`` task only. ``mujoco_timestep``: MuJoCo's
     step instead of the scene's (it must divide the 1 ms physics step). ``robot_model``: the
     arm, ``panda`` or ``fr3`` (:mod:`panda_common.fr3_model`; the reach scene only), with the same
     actuation (gravity-free joint torques, gravity compensated by the arm's own Pinocchio model)
@@ -98,7 +99,8 @@ class PandaSim:
     """
 
     def __init__(self, task: str = "reach", seed: int = 0, profile: str | DynamicsProfile = "nominal",
-                 n_obstacles: int = 1, mujoco_timestep: float | None = None, robot_model: str = "panda") -> None:
+                 n_obstacles: int = 1, mujoco_timestep: float | None = None, robot_model: str = "panda",
+                 obstacle_layout: str = "centred") -> None:
         self.task = task
         self.robot_model = robot_model
         self.limits: RobotLimits = limits_for(robot_model)
@@ -106,6 +108,10 @@ class PandaSim:
         if task == "obstacle" and not 1 <= n_obstacles <= obstacle_sampling.MAX_OBSTACLES:
             raise ValueError(f"n_obstacles must be 1..{obstacle_sampling.MAX_OBSTACLES}, got {n_obstacles}")
         self.n_obstacles = int(n_obstacles) if task == "obstacle" else 0
+        if obstacle_layout not in obstacle_sampling.LAYOUTS:
+            raise ValueError(f"obstacle_layout must be one of {', '.join(obstacle_sampling.LAYOUTS)}, "
+                             f"got {obstacle_layout!r}")
+        self.obstacle_layout = obstacle_layout
         # The Panda's call stays compile_scene(task): tests stand in their own one-argument scenes.
         self.model = compile_scene(task) if robot_model == "panda" else compile_scene(task, robot_model)
         if mujoco_timestep is not None:  # another MuJoCo step than the scene's (contact_stress compares them)
@@ -123,6 +129,9 @@ class PandaSim:
         self._box_body = self.model.body("box").id if task == "push" else -1
         self._box_geom = self.model.geom("box").id if task == "push" else -1
         self._slots = obstacle_sampling.ObstacleSlots(self.model) if task == "obstacle" else None
+        # Counts the changes of the model itself (obstacle sizes and colours are written into it at
+        # each reset): a copy of the model elsewhere (the bridge's render process) is stale when it differs.
+        self.model_version = 0
         self._obstacles: list[obstacle_sampling.Obstacle] = []
         self._arm_bodies = frozenset(
             int(self.model.jnt_bodyid[self.model.joint(name).id]) for name in self.limits.joint_names)
@@ -202,7 +211,8 @@ class PandaSim:
         start = self.data.site_xpos[self._tcp_site].copy()
         goal = OBSTACLE_GOAL.copy()
         while True:
-            placed = obstacle_sampling.sample_obstacles(rng, start, goal, self.n_obstacles)
+            placed = obstacle_sampling.sample_obstacles(rng, start, goal, self.n_obstacles,
+                                                        layout=self.obstacle_layout)
             if placed is None:
                 continue
             self._slots.place(self.data, placed)
@@ -212,6 +222,7 @@ class PandaSim:
                 continue
             break
         self._obstacles = placed
+        self.model_version += 1
         episode.goal = goal
         episode.extra["start_tcp"] = start
         episode.extra["obstacles"] = [o.as_dict() for o in placed]
@@ -351,6 +362,28 @@ class PandaSim:
         half-extents, sphere radius, cylinder radius and half-height), rgba,
         bounding_radius. Empty for scenes without obstacles."""
         return [o.as_dict() for o in self._obstacles]
+
+    @property
+    def arm_geoms(self) -> frozenset[int]:
+        """The geoms of the arm (links, hand, fingers): those whose touch of an obstacle counts."""
+        return self._arm_geoms
+
+    def clear_obstacles(self) -> None:
+        """Park this episode's obstacles out of reach (the arm's path without them:
+        :mod:`policy_node.obstacle.blind`); the next reset samples new ones."""
+        if self._slots is None:
+            raise RuntimeError(f"the {self.task} scene has no obstacles")
+        self._slots.place(self.data, [])
+        self._obstacles = []
+        self.model_version += 1
+        mujoco.mj_forward(self.model, self.data)
+
+    def collides_at(self, qpos: np.ndarray) -> bool:
+        """Whether the arm at ``qpos`` (the model's whole qpos) touches an obstacle of this episode;
+        leaves the scene's positions at ``qpos`` (kinematics and collision only, no dynamics)."""
+        self.data.qpos[:] = qpos
+        mujoco.mj_fwdPosition(self.model, self.data)
+        return bool(self._obstacle_contacts())
 
     def _obstacle_contacts(self) -> list[tuple[int, int]]:
         if self._slots is None:

@@ -53,9 +53,11 @@ def test_replay_publishes_every_message_in_order_with_the_bag_clock(install_dir,
     states, clocks = [], []
     node.create_subscription(ControllerState, topics.CONTROLLER_STATE.name,
                              lambda m: states.append(m.rejected_actions), topics.qos_for(topics.CONTROLLER_STATE))
+    # Every tick is wanted here, not the latest: a deeper history than the topic's keep-last 1.
+    clock_qos = topics.qos_for(topics.CLOCK_TOPIC)
+    clock_qos.depth = 100
     node.create_subscription(Clock, topics.CLOCK_TOPIC.name,
-                             lambda m: clocks.append(m.clock.sec * 10**9 + m.clock.nanosec),
-                             topics.qos_for(topics.CLOCK_TOPIC))
+                             lambda m: clocks.append(m.clock.sec * 10**9 + m.clock.nanosec), clock_qos)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     spinning = threading.Thread(target=lambda: executor.spin(), daemon=True)

@@ -11,7 +11,7 @@ import torch
 from clas.baselines import RawSacLearner
 from clas.config import METHODS, LatentModelConfig, scene_config
 from clas.replay import ReplayBuffer
-from clas.train import CHECKPOINT, Trainer, main
+from clas.train import CHECKPOINT, Trainer, config_from_dict, main
 
 pytestmark = pytest.mark.unit
 
@@ -149,6 +149,19 @@ def test_cli_runs_and_writes_its_record(tmp_path, capsys):
     assert list((run / "tb").iterdir())
 
 
+def test_physics_step_is_a_run_setting_and_reaches_both_environments(tmp_path):
+    run = tmp_path / "run"
+    assert main(["--scene", "dual-arm-lift", "--preset", "smoke", "--steps", "20", "--warmup", "20",
+                 "--episode-steps", "20", "--physics-dt", "0.001", "--run-dir", str(run), "--no-progress"]) == 0
+    config = json.loads((run / "config.json").read_text())
+    assert config["physics_dt"] == 0.001
+    trainer = Trainer(config_from_dict(config), run, tensorboard=False, progress=False)
+    for env in (trainer.env, trainer.eval_env):
+        assert env.model.opt.timestep == 0.001 and env.substeps == 50  # 50 ms per action at 20 Hz
+    with pytest.raises(ValueError, match="physics_dt"):
+        tiny_config(physics_dt=0.0)
+
+
 def test_report_writes_the_record_with_the_masked_ablation(tmp_path):
     from clas.report import record, write
     run = tmp_path / "run"
@@ -168,6 +181,35 @@ def test_report_writes_the_record_with_the_masked_ablation(tmp_path):
     assert saved["label"] == "a smoke-scale check" and [r["config"]["method"] for r in saved["runs"]] == ["clas", "shared_q"]
     md = (tmp_path / "out" / "smoke.md").read_text()
     assert "| clas | 0 | 60 |" in md and "| shared_q | 0 | 60 |" in md and "U(200, 250) N" in md
+
+
+def test_best_networks_are_kept_at_the_best_evaluation_and_reported(tmp_path):
+    from clas.report import record
+    from clas.train import BEST
+    run = tmp_path / "run"
+    trainer = Trainer(tiny_config(total_steps=120, eval_every_steps=20), run, tensorboard=False, progress=False)
+    trainer.train()
+    returns = [e["mean_return"] for e in trainer.evaluations]
+    best = torch.load(run / BEST, weights_only=False)
+    first_best = int(np.argmax(returns))  # the first evaluation with the highest return is the one kept
+    assert best["steps"] == trainer.evaluations[first_best]["steps"]
+    assert best["evaluation"]["mean_return"] == max(returns)
+    # Those networks give that evaluation again (deterministic policies, the same seeds).
+    steps = trainer.load_networks(run / BEST)
+    assert steps == best["steps"] and trainer.evaluate()["mean_return"] == pytest.approx(max(returns))
+    rec = record(run, episodes=1)
+    assert rec["best_steps"] == best["steps"] and rec["best"]["mean_return"] == pytest.approx(max(returns))
+    other = Trainer(tiny_config(method="single"), tensorboard=False, progress=False)
+    with pytest.raises(ValueError, match="another model or method"):
+        other.load_networks(run / BEST)
+    # The best networks are what an execution export can take.
+    from clas.export import CENTRAL_FILE, MANIFEST, export
+    manifest = export(run, tmp_path / "exported", checkpoint=BEST)
+    assert manifest["checkpoint"] == BEST and manifest["steps"] == best["steps"]
+    assert manifest["evaluations"][0]["mean_return"] == max(returns)
+    central = torch.load(tmp_path / "exported" / CENTRAL_FILE, weights_only=True)
+    assert all(torch.equal(v, best["learner"]["policies"]["central." + k]) for k, v in central.items())
+    assert (tmp_path / "exported" / MANIFEST).is_file()
 
 
 @pytest.mark.parametrize("method", ["single", "full_dec", "shared_q"])

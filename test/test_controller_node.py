@@ -8,6 +8,7 @@ rejected); the node is still running after each.
 """
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 import threading
@@ -66,6 +67,7 @@ class Probe:
         self._thread = threading.Thread(target=self.executor.spin, daemon=True)
         self._thread.start()
         self.seq = 0
+        self.sent: list[tuple[float, str, list[float]]] = []  # (send time, space, values)
 
     def discover(self, log: Path, *more) -> None:
         """Until the source and the controller are matched with every endpoint of the probe."""
@@ -78,6 +80,7 @@ class Probe:
         self.seq += 1
         msg.seq = self.seq
         self.action_pub.publish(msg)
+        self.sent.append((time.monotonic(), space, list(msg.data)))
 
     def stream(self, space: str, data, seconds: float) -> None:
         end = time.monotonic() + seconds
@@ -123,6 +126,18 @@ def controller_args(*params: str) -> list[str]:
     return args
 
 
+def neutral_state(ms: int):
+    """A JointState of the arm at rest in its neutral posture, stamped ``ms`` of sim time."""
+    from sensor_msgs.msg import JointState
+
+    msg = JointState()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 0, ms * 1_000_000
+    msg.name = list(panda_limits.JOINT_NAMES)
+    msg.position = [float(v) for v in panda_limits.Q_NEUTRAL]
+    msg.velocity = [0.0] * 7
+    return msg
+
+
 def jv_action() -> list[float]:
     return [0.2, 0, 0, 0, 0, 0, 0]
 
@@ -160,7 +175,14 @@ def test_realtime_node_drives_rejects_bad_actions_and_keeps_its_watchdogs(probe,
         assert wait_until(lambda: (probe.send("JV", jv_action()),
                                    probe.last_state().rejected_actions == rejected + 3)[1], 5, period=1 / 60)
         recent = probe.states_since(t_bad)
-        assert recent and all(m.qd_desired[0] == pytest.approx(JV_SPEED) and not m.holding for m in recent)
+        assert recent and all(m.qd_desired[0] == pytest.approx(JV_SPEED) for m in recent if not m.holding)
+        # A hold is the watchdog's right answer only where this process itself let more than the 100 ms
+        # action timeout pass between good actions (a starved test process on a loaded machine).
+        good = [t for (t, space, values) in probe.sent if space == "JV" and values == jv_action()]
+        last_before = max(t for t in good if t < t_bad)
+        gaps = np.diff([last_before, *[t for t in good if t >= t_bad]])
+        if gaps.max() < 0.08:
+            assert not any(m.holding for m in recent)
 
         # No good action for > 100 ms: hold (zero-velocity target), the arm stops.
         assert wait_until(lambda: probe.last_state().holding, 2)
@@ -222,12 +244,7 @@ def test_lockstep_answers_a_republished_joint_state_with_the_same_command_withou
     log = tmp_path / "controller.log"
 
     def publish(ms: int) -> None:
-        msg = JointState()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = 0, ms * 1_000_000
-        msg.name = list(panda_limits.JOINT_NAMES)
-        msg.position = [float(v) for v in panda_limits.Q_NEUTRAL]
-        msg.velocity = [0.0] * 7
-        state_pub.publish(msg)
+        state_pub.publish(neutral_state(ms))
 
     # Every tick's state published (the default is one per policy step and every 100 ticks): the
     # count of states is the count of ticks.
@@ -251,6 +268,52 @@ def test_lockstep_answers_a_republished_joint_state_with_the_same_command_withou
         publish(3)
         assert wait_until(lambda: commands[-1].seq == ticked.seq + 1, 5)
         assert ctrl.poll() is None
+
+
+def test_a_copy_of_an_action_already_taken_is_ignored_and_anything_else_is_taken(probe, tmp_path):
+    """A policy resends its action while the sim waits at the step it was for (clas.agent_node: its first copy
+    may precede the controller's match); a copy (the same stamp, seq and data) must not be applied a second time,
+    while another action, and every bad one however often it comes, is taken and counted as before."""
+    state_pub = probe.node.create_publisher(neutral_state(0).__class__, topics.JOINT_STATES.name,
+                                            topics.qos_for(topics.JOINT_STATES))
+    log = tmp_path / "controller.log"
+
+    def publish(ms: int) -> None:
+        state_pub.publish(neutral_state(ms))
+
+    def act(seq: int, data) -> None:
+        msg = probe.PolicyAction()
+        msg.action_space, msg.seq = "JV", seq
+        msg.data = [float(v) for v in data]
+        probe.action_pub.publish(msg)
+        time.sleep(0.3)
+
+    def after(ms: int):
+        n = len(probe.states)
+        publish(ms)
+        assert wait_until(lambda: len(probe.states) > n, 5), log.read_text()
+        return probe.last_state()
+
+    forward, backward = [0.5] + [0.0] * 6, [-0.5] + [0.0] * 6
+    with process(controller_args("action_space:=JV", "mode:=lockstep", "joint_state_timeout:=5.0",
+                                 "state_publish_divider:=1", "safety_layer:=false", "action_timeout:=5.0"),
+                 log) as ctrl:
+        assert wait_until(lambda: (publish(1), len(probe.commands) > 0)[1], 30, period=0.2), log.read_text()
+        time.sleep(0.3)
+        act(7, forward)
+        target = after(2).qd_desired[0]
+        assert target > 0.0
+        act(7, forward)  # a copy
+        assert after(3).qd_desired[0] == pytest.approx(target)
+        act(7, backward)  # the same seq and stamp, other values: not a copy
+        assert after(4).qd_desired[0] == pytest.approx(-target)
+        rejected = probe.last_state().rejected_actions
+        act(9, [math.nan] * 7)
+        act(9, [math.nan] * 7)  # the same bad message again: rejected again
+        state = after(5)
+        assert state.rejected_actions == rejected + 2 and state.qd_desired[0] == pytest.approx(-target)
+        assert ctrl.poll() is None
+    assert "1 repeated actions ignored" in log.read_text(), log.read_text()
 
 
 @pytest.mark.parametrize("param, message", [

@@ -154,14 +154,36 @@ def test_velocity_space_safety_layer_does_not_wind_up():
 
 
 def test_velocity_space_safety_layer_stops_at_the_joint_limits():
+    """A joint that follows its command is braked onto its limit; the command never passes it."""
     ctrl = make_controller("JV", 1 / 60, safety=True)
-    q = panda_limits.Q_MAX - 0.05
+    q = panda_limits.Q_MAX - 0.3
     ctrl.reset(q, np.zeros(7))
-    _, cmd = run_jv(ctrl, [np.ones(7)] * 180, q)
-    q_cmd = np.array([c[0] for c in cmd])
-    assert np.all(q_cmd <= panda_limits.Q_MAX + 1e-4), (q_cmd - panda_limits.Q_MAX).max(axis=0)
+    q_cmd = []
+    for _ in range(180):
+        ctrl.set_action(np.ones(7), q, np.zeros(7))
+        for _ in range(17):
+            ctrl.torque(q, np.zeros(7), DT)
+            q = ctrl.targets[0]  # a robot that tracks what it is commanded
+            q_cmd.append(q)
+    q_cmd = np.array(q_cmd)
+    assert np.all(q_cmd <= panda_limits.Q_MAX + 1e-9), (q_cmd - panda_limits.Q_MAX).max(axis=0)
     np.testing.assert_allclose(q_cmd[-1], panda_limits.Q_MAX, atol=1e-3)
-    np.testing.assert_allclose(cmd[-1][1], 0.0, atol=1e-2)
+    np.testing.assert_allclose(ctrl.targets[1], 0.0, atol=1e-2)
+
+
+def test_a_loaded_joint_far_from_its_limit_keeps_its_velocity_command():
+    """Braking looks at the measured joint: a command that runs ahead of a joint held back by a load
+    (a lifted pot under the kv law) reaches the limit long before the joint and must not stop it."""
+    ctrl = make_controller("JV", 1 / 60, safety=True)
+    q = panda_limits.Q_NEUTRAL.copy()
+    ctrl.reset(q, np.zeros(7))
+    distance = panda_limits.Q_MAX - q
+    _, cmd = run_jv(ctrl, [np.ones(7)] * 300, q)  # 5 s at 0.5 QD_MAX: more than any joint's distance
+    q_cmd = np.array([c[0] for c in cmd])
+    assert np.all(q_cmd <= panda_limits.Q_MAX + 1e-9)
+    np.testing.assert_allclose(q_cmd[-1], panda_limits.Q_MAX)  # the command stops at the limit, ...
+    assert np.all(distance > 0.5)
+    np.testing.assert_allclose(cmd[-1][1], ctrl.config.joint_velocity_limit, rtol=1e-3)  # ... the velocity goes on
 
 
 @pytest.mark.parametrize("space", ["JV", "JP"])

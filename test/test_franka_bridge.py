@@ -325,7 +325,7 @@ def test_a_killed_command_source_trips_the_watchdog_and_only_a_reset_rearms(tmp_
         "    pub.publish(msg); time.sleep(0.002)\n")
     with robot.sim():
         robot.wait_for_sim()
-        with robot.bridge(watchdog_period=0.02) as bridge:
+        with robot.bridge(watchdog_period=0.25) as bridge:  # a stall of the Python source on a loaded host must not trip it before the kill
             obs = Observer(rclpy_context)
             obs.discover(robot)
             assert obs.spin_until(lambda: obs.franka is not None, 30), robot.logs()

@@ -37,6 +37,13 @@ def _wait_for_quiet(observer: Observer, topic: topics.Topic, quiet_for: float, t
     return False
 
 
+def _environ(pid: int) -> bytes:
+    try:
+        return Path(f"/proc/{pid}/environ").read_bytes()
+    except (FileNotFoundError, ProcessLookupError):
+        return b""
+
+
 def _last(observer: Observer, topic: topics.Topic):
     messages = observer.get(topic)
     return messages[-1][2] if messages else None
@@ -72,15 +79,17 @@ def test_a_stalled_sim_stops_the_controller_commanding(tmp_path):
             assert observer.wait_for(topics.TORQUE_COMMAND, 200, timeout=90)
             sim = launcher.running["sim_bridge"].proc
             os.killpg(sim.pid, signal.SIGSTOP)
+            stopped_ns = time.time_ns()
             try:
                 # Commands already in flight still arrive: the observer takes in 1 kHz in a Python
-                # thread and may lag by some hundred ms under load. Count from the moment nothing
-                # has arrived for 0.3 s (a controller that keeps commanding never gets there).
+                # thread and may lag by some hundred ms under load. So what counts is when the
+                # controller *sent* a command (its DDS source stamp): none more than 0.3 s after the
+                # stall, its 20 ms watchdog plus a loaded host's scheduling (a controller that kept
+                # commanding would send ~1000 a second).
                 quiet = _wait_for_quiet(observer, topics.TORQUE_COMMAND, quiet_for=0.3, timeout=10.0)
-                stale_at = len(observer.get(topics.TORQUE_COMMAND))
                 states_from = len(observer.get(topics.CONTROLLER_STATE))
                 time.sleep(1.5)
-                commands_while_stale = len(observer.get(topics.TORQUE_COMMAND)) - stale_at
+                commands_while_stale = observer.published_after(topics.TORQUE_COMMAND, stopped_ns + 300_000_000)
                 reported_stale = any(m.joint_state_stale for _, _, m in
                                      observer.get(topics.CONTROLLER_STATE)[states_from:])
             finally:
@@ -199,7 +208,9 @@ def test_a_killed_policy_makes_the_controller_hold_and_the_episode_resumes(tmp_p
             # The launcher starts a node that replaces a killed process with UDP alone (panda_common.dds:
             # the killed one's shared-memory port would otherwise be shared with it).
             restarted = launcher.running["policy"].proc
-            assert b"FASTDDS_BUILTIN_TRANSPORTS=UDPv4" in Path(f"/proc/{restarted.pid}/environ").read_bytes()
+            # /proc/<pid>/environ read empty once under load, the process just started (it fills at its exec).
+            assert wait_until(lambda: _environ(restarted.pid), timeout=10), "the restarted policy exited at once"
+            assert b"FASTDDS_BUILTIN_TRANSPORTS=UDPv4" in _environ(restarted.pid)
             resumed_from = len(observer.get(topics.POLICY_ACTION))
             assert observer.wait_for(topics.POLICY_ACTION, resumed_from + 10, timeout=120), \
                 (tmp_path / "log" / "policy.log").read_text()[-3000:]

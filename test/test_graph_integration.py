@@ -164,7 +164,8 @@ def _ros_free_obstacle_episode(policy: Path, seed: int) -> dict:
     finally:
         env.close()
     return {"tcp": np.array(tcp), "actions": np.array(actions), "times": np.array(times), "steps": k + 1,
-            "collision": info["collision"], "success": info["is_success"], "goal": env.sim.goal}
+            "collision": info["collision"], "success": info["is_success"], "success_step": info["success_step"],
+            "goal": env.sim.goal}
 
 
 def test_obstacle_graph_reaches_the_goal_past_the_obstacle_as_the_ros_free_episode_does(tmp_path):
@@ -219,12 +220,14 @@ def test_obstacle_graph_reaches_the_goal_past_the_obstacle_as_the_ros_free_episo
     deviation = np.linalg.norm(path - expected["tcp"][[i for i, n in enumerate(steps) if n in ee]], axis=1)
     assert deviation.max() < 1e-3, f"graph TCP path {deviation.max() * 100:.2f} cm from the ROS-free one"
     # The outcome, from the graph's own topics: the TCP within 5 cm of the goal at the end of each
-    # of the last 30 policy steps (0.5 s, the env's success), and no obstacle contact until then.
+    # of the 30 policy steps (0.5 s, the env's success) that completed the hold ROS-free, and no
+    # obstacle contact in the whole episode (the env goes on after the hold; a later contact fails it).
     from panda_common.sim_clock import boundary
     goal = np.array([(m.point.x, m.point.y, m.point.z) for _, _, m in observer.get(topics.GOAL)][-1])
-    ends = [start + boundary(k + 1, 60) for k in range(expected["steps"])][-30:]
+    ends = [start + boundary(k + 1, 60) for k in range(expected["success_step"])][-30:]
     held = [np.linalg.norm(ee[n] - goal) for n in ends if n in ee]
-    assert len(held) > 25 and max(held) < 0.05, f"TCP up to {max(held) * 100:.1f} cm from the goal in the last 0.5 s"
+    assert len(held) > 25 and max(held) < 0.05, f"TCP up to {max(held) * 100:.1f} cm from the goal during the hold"
+    last = start + boundary(expected["steps"], 60)
     contacts = [m for _, _, m in observer.get(topics.EPISODE_EVENTS)
-                if m.event == "obstacle_collision" and stamp(m) <= ends[-1] / 1000]
+                if m.event == "obstacle_collision" and stamp(m) <= last / 1000]
     assert not contacts, contacts[0].detail

@@ -76,7 +76,7 @@ class _RawStream:
         while self._running:
             data = self.take.wait(0.05)
             while data is not None:
-                self._on_raw(data)
+                self._on_raw(data, self.take.source_ns)
                 data = self.take.take()
 
     def stop(self) -> None:
@@ -96,6 +96,7 @@ class Observer:
         rclpy.init(context=self.context)
         self.node = Node("graph_test_observer", context=self.context)
         self._raw: dict[str, list] = defaultdict(list)
+        self._source_ns: dict[str, list[int]] = defaultdict(list)  # the publishers' wall-clock stamps
         self._decoded: dict[str, list] = defaultdict(list)
         self._types: dict[str, type] = {}
         self.sim_time = 0.0
@@ -109,9 +110,9 @@ class Observer:
             self._types[topic.name] = _msg_type(topic.type)
             self.subscriptions[topic.name] = _RawStream(
                 self.node, self._types[topic.name], topic.name, qos,
-                lambda data, n=topic.name: self._on(n, data))
+                lambda data, source_ns, n=topic.name: self._on(n, data, source_ns))
 
-    def _on(self, name: str, data: bytes) -> None:
+    def _on(self, name: str, data: bytes, source_ns: int = 0) -> None:
         if name == topics.CLOCK_TOPIC.name:
             from rclpy.serialization import deserialize_message
             clock = deserialize_message(data, self._types[name]).clock
@@ -119,6 +120,13 @@ class Observer:
                 self.sim_time = clock.sec + clock.nanosec * 1e-9
         with self.lock:
             self._raw[name].append((self.sim_time, time.monotonic(), data))
+            self._source_ns[name].append(source_ns)
+
+    def published_after(self, topic: topics.Topic, wall_ns: int) -> int:
+        """How many messages of ``topic`` received so far their publisher sent after ``wall_ns``
+        (``time.time_ns()``): what a node did, whatever the lag of this process's delivery."""
+        with self.lock:
+            return sum(1 for ns in self._source_ns[topic.name] if ns > wall_ns)
 
     def discover(self, timeout: float = 120.0) -> float:
         """Until every watched topic has a publisher matched with this observer; the sim time then.

@@ -40,16 +40,44 @@ def _place_goal_at_tcp(env, offset=(0.0, 0.0, 0.0)):
 
 def test_goal_reward_hold_and_success_on_a_scripted_state():
     """VL tree, a = 0: the arm stays still; with the goal put 2 cm from the TCP every step pays
-    5 + r_dist, and the episode ends as a success after hold_steps steps."""
-    env = PandaObstacleEnv(seed=0, baseline=False, encoder=ENCODER, hold_steps=4)
+    5 + r_dist; success is recorded when the hold completes, and the episode goes on to its limit."""
+    env = PandaObstacleEnv(seed=0, baseline=False, encoder=ENCODER, hold_steps=4, max_episode_steps=7)
     env.reset(options={"episode_seed": 11})
     _place_goal_at_tcp(env, (0.02, 0.0, 0.0))
-    for k in range(1, 5):
+    for k in range(1, 8):
         _, r, terminated, truncated, info = env.step(np.zeros(7))
         assert r == pytest.approx(5 - 1.6 * info["distance"] + 0.75)
         assert info["distance"] == pytest.approx(0.02, abs=2e-3)
-        assert terminated == (k == 4) and not truncated
-    assert info["is_success"] and not info["collision"]
+        assert not terminated and truncated == (k == 7)
+    assert info["is_success"] and info["success_step"] == 4 and not info["collision"]
+
+
+def test_holding_the_goal_outearns_drifting_in_and_out_of_it():
+    """Reaching the goal no longer ends the episode, so the committed failure mode (an RPL policy
+    circling the 5 cm ball for the whole episode out-earned its successes) cannot pay: a step
+    inside the ball pays more than any step outside it, whatever the distances and actions."""
+    rng = np.random.default_rng(0)
+    goal = np.zeros(3)
+    worst_inside, best_outside = np.inf, -np.inf
+    for _ in range(2000):
+        d_in, d_out = rng.uniform(0.0, 0.05 - 1e-9), rng.uniform(0.05, 1.5)
+        a = rng.uniform(-1, 1, 7) * (1 if rng.random() < 0.5 else 0)
+        direction = rng.normal(size=3)
+        direction /= np.linalg.norm(direction)
+        worst_inside = min(worst_inside, obstacle_reward(d_in * direction, goal, np.sign(a + 1e-12), False, True)[0])
+        best_outside = max(best_outside, obstacle_reward(d_out * direction, goal, np.zeros(7), False, False)[0])
+    assert worst_inside > 5.5 > 0.68 > best_outside
+    # Episodes of the same length (300 steps) with the same approach (40 steps at 30 cm): held
+    # from step 40 at the ball's edge against drifting in and out (at the centre, 10 steps in,
+    # 10 out just past the edge) -- the drifting episode's best case.
+    def ret(distances, inside):
+        return sum(obstacle_reward(np.array([d, 0, 0]), goal, np.zeros(7), False, i)[0]
+                   for d, i in zip(distances, inside))
+    approach = [0.3] * 40
+    held = ret(approach + [0.0499] * 260, [False] * 40 + [True] * 260)
+    drift_d = approach + [0.0 if (k // 10) % 2 == 0 else 0.0501 for k in range(260)]
+    drifting = ret(drift_d, [False] * 40 + [d < 0.05 for d in drift_d[40:]])
+    assert held > drifting + 100
 
 
 def test_time_limit_truncates_without_success():
@@ -105,6 +133,23 @@ def test_torques_pass_the_robot_side_rate_limit_as_on_the_panda_and_in_the_graph
         assert jumps == pytest.approx(1.0)
     else:
         assert jumps > 2.0
+
+
+def test_latent_source_replaces_the_camera_latent_and_checks_its_shape():
+    renders = []
+    env = PandaObstacleEnv(seed=0, encoder=ENCODER, latent_source=lambda k: np.full(16, 0.1 * k))
+    render = env.sim.render
+    env.sim.render = lambda *a, **kw: (renders.append(1), render(*a, **kw))[1]
+    obs, _ = env.reset(options={"episode_seed": 2})
+    assert np.allclose(obs[20:36], 0.0)  # frame 0
+    for _ in range(2):
+        obs, *_ = env.step(np.zeros(7))
+    assert np.allclose(obs[20:36], 0.1) and not renders  # frame 1 after two policy steps (30 Hz); no image
+    assert len(env.episode_latents) == 2
+    env.latent_source = lambda k: np.zeros(3)
+    with pytest.raises(ValueError, match="latent_source must give 16 values"):
+        env.reset(options={"episode_seed": 2})
+    env.close()
 
 
 def test_invalid_settings_are_rejected():

@@ -112,7 +112,7 @@ def test_bad_training_settings_are_rejected():
     from policy_node.obstacle.training import ObstacleTrainConfig
     for bad in ({"exploration_noise": (0.5,)}, {"exploration_noise": (-0.1, 0.1)}, {"eval_every": -1},
                 {"eval_episodes": 0}, {"actor_starts": -1}, {"mode": "XL"}, {"total_steps": 0}, {"n_steps": 0},
-                {"held_release": -0.5}):
+                {"held_release": -0.5}, {"obstacle_layout": "sideways"}):
         with pytest.raises(ValueError):
             ObstacleTrainConfig(**bad)
 
@@ -166,7 +166,7 @@ def test_ship_copies_the_policy_its_encoder_and_its_evaluation(tmp_path):
     encoder = SHIPPED_ENCODER
     record["encoder"] = {"weights": str(encoder), "sha256": hashlib.sha256(encoder.read_bytes()).hexdigest()}
     (run / "train.json").write_text(json.dumps(record))
-    evaluation = evaluate_run(run, n_episodes=1)
+    evaluation = evaluate_run(run, n_episodes=1)[0]
     shipped = ship(run, [evaluation], root=tmp_path / "policies")
     manifest = json.loads(shipped.with_name("manifest.json").read_text())
     assert shipped.parent.name == "VL" and manifest["mode"] == "VL" and manifest["action_space"] == "RMP"
@@ -248,3 +248,21 @@ def test_td3_explores_with_the_held_action_in_place_of_the_actors(tmp_path):
     action, buffer_action = model._sample_action(0, noise, 1)
     assert np.allclose(action[0], noise.offset) and np.allclose(buffer_action[0], noise.offset)
     env.close()
+
+
+def test_a_run_on_another_layout_is_named_by_it_and_evaluated_on_it(tmp_path):
+    """obstacle_train --layout: the run's folder and train.json say the layout, and obstacle_eval
+    evaluates the policy on the layout it was trained on unless told another."""
+    import json
+
+    from policy_node.obstacle.cli import eval_main, train_main
+    assert train_main(["--mode", "VL", "--steps", "120", "--layout", "offset_large", "--encoder", "fresh",
+                       "--eval-every", "0", "--checkpoint-every", "0", "--out", str(tmp_path)]) == 0
+    run = tmp_path / "VL_o1_offset_large_s0"
+    assert json.loads((run / "train.json").read_text())["config"]["obstacle_layout"] == "offset_large"
+    out = tmp_path / "eval.json"
+    assert eval_main([str(run), "--episodes", "1", "--latent", "zero", "--json", str(out)]) == 0
+    assert eval_main([str(run), "--episodes", "1", "--latent", "zero", "--layout", "centred",
+                      "--json", str(tmp_path / "centred.json")]) == 0
+    assert json.loads(out.read_text())[0]["obstacle_layout"] == "offset_large"
+    assert json.loads((tmp_path / "centred.json").read_text())[0]["obstacle_layout"] == "centred"

@@ -216,13 +216,17 @@ def test_bad_commands_are_rejected_watchdog_brakes_and_releases_and_node_keeps_r
 
 
 def test_realtime_mode_holds_commands_and_brakes_when_they_stop(tmp_path):
-    with process(bridge_args(task="reach", mode="realtime", camera_rate=0.0), tmp_path / "bridge.log") as proc:
+    # A watchdog of 0.25 s: this Python driver, on a loaded host, can fall 20 ms (the default) behind
+    # the bridge's wall-clock loop and be braked for it before it has gone silent.
+    args = bridge_args(task="reach", mode="realtime", camera_rate=0.0, watchdog_period=0.25)
+    with process(args, tmp_path / "bridge.log") as proc:
         driver = Driver()
         driver.discover(tmp_path / "bridge.log")
         assert driver.spin_until(lambda: driver.status is not None and driver.status.commands_applied > 200, 60)
         assert driver.status.mode == "realtime" and not driver.status.braking
+        brakes = len(driver.events("watchdog_brake"))
         driver.answer = False  # the controller goes silent
-        assert driver.spin_until(lambda: driver.events("watchdog_brake"), 10)
+        assert driver.spin_until(lambda: len(driver.events("watchdog_brake")) > brakes, 10)
         first = driver.status.steps
         assert driver.spin_until(lambda: driver.status.steps > first + 200, 10)  # time goes on without commands
         assert driver.status.commands_late > 0

@@ -7,6 +7,10 @@ controller:
     # same space. [one of JT, JP, JV, CP, CV, OI_JP, MI_JP, OI_JV, MI_JV, OI_CP, MI_CP, OI_CV,
     # MI_CV, RMP]
     action_space: JV
+    # Namespace of the arm this controller drives in a multi-arm graph (e.g. arm_0:
+    # /arm_0/joint_states, /arm_0/panda/torque_command, /arm_0/policy/action,
+    # /arm_0/controller/state); "" = the single-arm names.
+    arm_namespace: ""
     # The arm: panda, or fr3 (its joint names fr3_joint1..7, the FR3's limits in the safety layer
     # and the action bounds, its Pinocchio model in the Cartesian spaces' IK). RMP runs on the Panda
     # only. [one of panda, fr3]

@@ -6,7 +6,14 @@ import json
 import sys
 from pathlib import Path
 
+from sim_bridge.obstacles import LAYOUTS
+
 RUNS = Path("runs/obstacle")
+
+
+def run_name(mode: str, n_obstacles: int, layout: str, seed: int) -> str:
+    """A training run's folder: the shipped layout's runs keep their names."""
+    return f"{mode}_o{n_obstacles}_s{seed}" if layout == "centred" else f"{mode}_o{n_obstacles}_{layout}_s{seed}"
 
 
 def train_main(argv: list[str] | None = None) -> int:
@@ -16,6 +23,9 @@ def train_main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, nargs="+", default=[0])
     p.add_argument("--steps", type=int, default=20_000, help="environment steps per run (60 Hz policy steps)")
     p.add_argument("--obstacles", type=int, choices=(1, 3), default=1)
+    p.add_argument("--layout", choices=LAYOUTS, default="centred",
+                   help="where the first obstacle sits (sim_bridge.obstacles); runs of another than centred are "
+                        "named <mode>_o<obstacles>_<layout>_s<seed>")
     p.add_argument("--encoder", default=None, help="beta-VAE checkpoint; 'fresh' = untrained; default: shipped")
     p.add_argument("--out", type=Path, default=RUNS)
     p.add_argument("--threads", type=int, default=1)
@@ -38,14 +48,14 @@ def train_main(argv: list[str] | None = None) -> int:
     from policy_node.obstacle.training import EXPLORATION_NOISE, ObstacleTrainConfig, train
     for seed in args.seeds:
         config = ObstacleTrainConfig(mode=args.mode, seed=seed, total_steps=args.steps, n_obstacles=args.obstacles,
-                                     encoder_weights=args.encoder, threads=args.threads,
+                                     obstacle_layout=args.layout, encoder_weights=args.encoder, threads=args.threads,
                                      exploration_noise=tuple(args.noise or EXPLORATION_NOISE),
                                      eval_every=args.eval_every, eval_episodes=args.eval_episodes,
                                      held_actions=not args.gaussian_only, held_replace=args.held_replace,
                                      held_release=args.held_release, checkpoint_every=args.checkpoint_every,
                                      resume=args.resume,
                                      **({} if args.n_step is None else {"n_steps": args.n_step}))
-        out = args.out / f"{args.mode}_o{args.obstacles}_s{seed}"
+        out = args.out / run_name(args.mode, args.obstacles, args.layout, seed)
         path = train(config, out, command=" ".join(["obstacle_train", *(argv if argv is not None else sys.argv[1:])]))
         print(f"saved {path}")
     return 0
@@ -58,17 +68,23 @@ def eval_main(argv: list[str] | None = None) -> int:
     p.add_argument("--baseline", action="store_true", help="also evaluate the RMP baseline alone (a = 0)")
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--obstacles", type=int, choices=(1, 3), default=1)
+    p.add_argument("--layout", choices=LAYOUTS, default=None,
+                   help="obstacle layout of the episodes (default: each policy's training layout; centred for --baseline)")
     p.add_argument("--encoder", default=None)
     p.add_argument("--json", type=Path, default=None)
     p.add_argument("--checkpoint", default="model.zip",
                    help="policy file in each run folder: model.zip (final) or best_model.zip (best validation)")
+    p.add_argument("--latent", nargs="+", choices=("real", "zero", "shuffled", "fresh"), default=["real"],
+                   help="latent ablations, each on the same episodes: the encoder's (real), zeros, another "
+                        "episode's latents (shuffled), an untrained encoder's (fresh)")
     args = p.parse_args(argv)
     from policy_node.obstacle.evaluation import evaluate_baseline, evaluate_run
     results = []
     if args.baseline:
-        results.append(evaluate_baseline(args.episodes, args.obstacles, args.encoder))
+        results.append(evaluate_baseline(args.episodes, args.obstacles, args.encoder, args.layout or "centred"))
     for run in args.runs:
-        results.append(evaluate_run(run, args.episodes, args.obstacles, args.encoder, args.checkpoint))
+        results.extend(evaluate_run(run, args.episodes, args.obstacles, args.encoder, args.checkpoint,
+                                    tuple(args.latent), args.layout))
     for r in results:
         print(json.dumps({k: v for k, v in r.items() if k != "episodes"}))
     if args.json:
@@ -108,13 +124,17 @@ def study_main(argv: list[str] | None = None) -> int:
     p.add_argument("--modes", nargs="+", choices=("RPL", "VL"), default=["RPL", "VL"])
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     p.add_argument("--obstacles", type=int, nargs="+", choices=(1, 3), default=[1])
+    p.add_argument("--layout", choices=LAYOUTS, default="centred", help="obstacle layout of training and evaluation")
     p.add_argument("--steps", type=int, default=20_000, help="environment steps per run (60 Hz policy steps)")
     p.add_argument("--episodes", type=int, default=20, help="held-out evaluation episodes per run")
     p.add_argument("--eval-every", type=int, default=10_000)
     p.add_argument("--checkpoint-every", type=int, default=10_000)
     p.add_argument("--encoder", default=None)
-    p.add_argument("--runs", type=Path, default=RUNS, help="runs root: <runs>/<mode>_o<obstacles>_s<seed>")
+    p.add_argument("--runs", type=Path, default=RUNS,
+                   help="runs root: <runs>/<mode>_o<obstacles>_s<seed> (<mode>_o<obstacles>_<layout>_s<seed> off centred)")
     p.add_argument("--out", type=Path, default=Path("policy_node/obstacle/results"))
+    p.add_argument("--latent", nargs="+", choices=("real", "zero", "shuffled", "fresh"), default=["real", "zero"],
+                   help="latent ablations of every final policy (obstacle_eval --latent); real comes first")
     from policy_node.sweep import add_arguments
     add_arguments(p)
     args = p.parse_args(argv)
@@ -122,13 +142,15 @@ def study_main(argv: list[str] | None = None) -> int:
     from policy_node.sweep import RunSpec, Sweep, read_record, summary
 
     encoder = ["--encoder", args.encoder] if args.encoder else []
-    specs = [RunSpec(name=f"{mode}_o{n}_s{seed}", steps=args.steps, trainer="td3", num_cpus=args.cpus_per_run,
-                     num_gpus=args.gpus_per_run,
+    latents = ["real", *(m for m in args.latent if m != "real")]
+    specs = [RunSpec(name=run_name(mode, n, args.layout, seed), steps=args.steps, trainer="td3",
+                     num_cpus=args.cpus_per_run, num_gpus=args.gpus_per_run,
                      train=("policy_node.obstacle.cli", "train", "--mode", mode, "--seeds", str(seed), "--obstacles",
-                            str(n), "--out", "{root}", "--eval-every", str(args.eval_every),
+                            str(n), "--layout", args.layout, "--out", "{root}", "--eval-every", str(args.eval_every),
                             "--checkpoint-every", str(args.checkpoint_every), *encoder),
                      evaluate=("policy_node.obstacle.cli", "eval", "{run}", "--episodes", str(args.episodes),
-                               "--obstacles", str(n), "--json", "{run}/eval.json", *encoder))
+                               "--obstacles", str(n), "--json", "{run}/eval.json", *encoder,
+                               "--latent", *latents))
              for mode in args.modes for n in args.obstacles for seed in args.seeds]
     try:
         results = Sweep(specs, args.runs, address=args.ray_address, num_cpus=args.num_cpus).run()
@@ -139,7 +161,7 @@ def study_main(argv: list[str] | None = None) -> int:
     if not done:
         print("obstacle_study: no run finished; nothing to report", file=sys.stderr)
         return 1
-    evals = [json.loads((run / "eval.json").read_text())[0] for run in done]
+    evals = [e for run in done for e in json.loads((run / "eval.json").read_text())]
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "eval.json").write_text(json.dumps(evals, indent=2) + "\n")
     for path in write_report(done, args.out, args.out / "eval.json"):

@@ -7,7 +7,9 @@ clamped and, with ``robot_rate_limit`` (default, as on the Panda and in the grap
 simulation stepped without that limit reached 60 % of 10 held-out episodes without it and 0 %
 through it (every one in contact): its torques changed by up to 2.1 N m per 1 ms. The goal
 is fixed (``OBSTACLE_GOAL``, as the thesis fixes it) and every reset re-samples the obstacles
-(kind, size, pose, texture), the first one on the straight start-goal segment. Action: the RMP space (:mod:`controller_node.rmp_space`, 7-D,
+(kind, size, pose, texture), the first one blocking the straight start-goal segment: on it
+(``obstacle_layout="centred"``) or off it to a random side (``"offset"``, and twice the size:
+``"offset_large"``; :mod:`sim_bridge.obstacles`). Action: the RMP space (:mod:`controller_node.rmp_space`, 7-D,
 a in [-1, 1]^7 -> reactive displacement d_q = 0.5 a rad) with the goal attractor on
 (``baseline=True``: residual policy learning, RPL) or off (vanilla learning, VL).
 
@@ -29,15 +31,27 @@ Reward (Eq. 7.5, :mod:`panda_common.tasks.obstacle_rewards`) per policy step: -1
 (any arm/hand contact with an obstacle at any physics step of the policy step; the episode
 then ends, ``terminated``), +5 while the TCP is within ``goal_radius`` (5 cm) of the goal,
 r_dist = -1.6 |x - x_g| + 0.75, r_control = -0.05 |a|.
-Success (``info["is_success"]``): the TCP stays within ``goal_radius`` for ``hold_steps``
-consecutive steps (30 = 0.5 s; the thesis holds 5 s, shortened to keep episodes, the cost of
-training here, short) without a collision; the episode then ends (``terminated``).
-Time limit ``max_episode_steps`` (300 = 5 s; Table B.1: 400) -> ``truncated``.
+Ending: only a collision (``terminated``), the time limit ``max_episode_steps`` (300 = 5 s; Table
+B.1: 400) or a physics fault (``truncated``) end an episode. Reaching the goal does not: an episode
+that ended on success paid +5 only until the hold was complete, so a policy drifting in and out of
+the goal ball for the whole episode earned more than one that held it (the shipped RPL policy's
+two "failures" returned more than its successes). Now every step inside the ball pays at least
+5 + 0.67 - 0.05 sqrt(7) = 5.54 and every step outside at most 0.67, so holding the goal for the rest of the
+episode is what maximises the return (``test_obstacle_env``).
+Success (``info["is_success"]``, reported at the episode's end): the TCP stayed within ``goal_radius``
+for ``hold_steps`` consecutive steps (30 = 0.5 s) and the episode had no collision;
+``info["success_step"]`` is the policy step at which the hold was first complete (None if never). The
+thesis holds 5 s; our episode is 5 s long, so its hold could never complete: 0.5 s is the deviation.
 ``info["near_goal"]``: the final TCP within 7 cm (the thesis's "near goal").
+
+Latent ablation (evaluation only): ``latent_source`` replaces the encoder's latent of camera frame k
+of the episode by ``latent_source(k)`` (e.g. zeros, or another episode's latents,
+:mod:`policy_node.obstacle.evaluation`); the camera is then not rendered at all.
 """
 from __future__ import annotations
 
 from typing import Any
+from collections.abc import Callable
 
 import gymnasium as gym
 import numpy as np
@@ -69,7 +83,9 @@ class PandaObstacleEnv(gym.Env):
                  hold_steps: int = HOLD_STEPS, goal_radius: float = GOAL_RADIUS,
                  encoder=None, encoder_weights: str | None = None, safety: bool = False,
                  render_mode: str | None = None, controller_config: dict | None = None,
-                 robot_rate_limit: bool = True) -> None:
+                 robot_rate_limit: bool = True,
+                 latent_source: Callable[[int], np.ndarray] | None = None,
+                 obstacle_layout: str = "centred") -> None:
         check_rates(policy_hz, control_hz)
         if camera_hz <= 0 or policy_hz % camera_hz:
             raise ValueError(f"camera_hz must divide policy_hz ({policy_hz}), got {camera_hz}")
@@ -82,7 +98,8 @@ class PandaObstacleEnv(gym.Env):
         self.render_mode = render_mode
         self.robot_rate_limit = bool(robot_rate_limit)
         self.core = BridgeCore("obstacle", profile=profile, seed=0 if seed is None else int(seed),
-                               n_obstacles=n_obstacles, torque_rate_limit=self.robot_rate_limit)
+                               n_obstacles=n_obstacles, torque_rate_limit=self.robot_rate_limit,
+                               obstacle_layout=obstacle_layout)
         self.sim = self.core.sim
         self.controller = make_controller(RMP_SPACE, policy_dt=1.0 / policy_hz, safety=safety,
                                           rmp_baseline=self.baseline, **(controller_config or {}))
@@ -99,6 +116,12 @@ class PandaObstacleEnv(gym.Env):
         self.loop = ControlLoop(self.core, self.controller, self.control_hz, self.policy_hz)
         self._z = np.zeros(self.latent_dim)
         self._held = 0
+        self._success_step: int | None = None
+        self._frame = 0  # camera frames of this episode
+        self.latent_source = latent_source
+        self.episode_latents: list[np.ndarray] = []  # the latent of every camera frame of this episode
+        # Called after every physics step (e.g. to record the arm's path: policy_node.obstacle.blind).
+        self.physics_step_hook: Callable[[], None] | None = None
         if seed is not None:
             self.np_random, _ = gym.utils.seeding.np_random(int(seed))
 
@@ -111,7 +134,8 @@ class PandaObstacleEnv(gym.Env):
         q, qd = self.sim.q, self.sim.qd
         self.loop.reset()
         self.controller.set_goal(self.sim.goal)
-        self._held = 0
+        self._held, self._success_step, self._frame = 0, None, 0
+        self.episode_latents = []
         self._encode()
         return self._observation(q, qd), {"episode_seed": int(episode_seed),
                                           "obstacles": self.sim.obstacles()}
@@ -119,22 +143,25 @@ class PandaObstacleEnv(gym.Env):
     def step(self, action):
         sim = self.sim
         # A collision ends the step at its physics step: the episode ends there.
-        a, collided = self.loop.step(action, stop=lambda: self.core.touching_obstacle)
+        a, collided = self.loop.step(action, stop=self._stop)
         q, qd = sim.q, sim.qd
         tcp, goal = sim.tcp_position(), sim.goal
         distance = float(np.linalg.norm(tcp - goal))
         at_goal = distance < self.goal_radius and not collided
         self._held = self._held + 1 if at_goal else 0
         reward, terms = obstacle_reward(tcp, goal, a, collided, at_goal)
-        success = self._held >= self.hold_steps
-        terminated = collided or success
+        if self._held >= self.hold_steps and self._success_step is None:
+            self._success_step = self.loop.k
+        terminated = collided
         fault = self.core.sim.fault  # a physics fault ends the episode, truncated (policy_node.envs)
         truncated = not terminated and (self.loop.k >= self.max_episode_steps or fault is not None)
         info: dict[str, Any] = {"distance": distance, "terms": terms, "collision": collided}
         if fault is not None:
             info["physics_fault"] = fault.describe()
         if terminated or truncated:
-            info.update(is_success=bool(success), near_goal=bool(not collided and distance < NEAR_GOAL_RADIUS))
+            info.update(is_success=bool(self._success_step is not None and not collided),
+                        success_step=self._success_step,
+                        near_goal=bool(not collided and distance < NEAR_GOAL_RADIUS))
         if self.loop.k % self.camera_every == 0 and not terminated:
             self._encode()
         return self._observation(q, qd), reward, terminated, truncated, info
@@ -148,13 +175,26 @@ class PandaObstacleEnv(gym.Env):
         self.sim.close()
 
     # --- helpers -----------------------------------------------------------------------
+    def _stop(self) -> bool:
+        if self.physics_step_hook is not None:
+            self.physics_step_hook()
+        return self.core.touching_obstacle
+
     @property
     def latent(self) -> np.ndarray:
         return self._z.copy()
 
     def _encode(self) -> None:
-        image = self.sim.render(IMAGE_SIZE, IMAGE_SIZE)
-        self._z = np.asarray(self.encoder.encode(image)[0], dtype=float)
+        if self.latent_source is not None:
+            z = np.asarray(self.latent_source(self._frame), dtype=float)
+            if z.shape != (self.latent_dim,):
+                raise ValueError(f"latent_source must give {self.latent_dim} values, got shape {z.shape}")
+            self._z = z
+        else:
+            image = self.sim.render(IMAGE_SIZE, IMAGE_SIZE)
+            self._z = np.asarray(self.encoder.encode(image)[0], dtype=float)
+        self.episode_latents.append(self._z.copy())
+        self._frame += 1
 
     def _observation(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         return obstacle_observation(self.kinematics, q, qd, self._z, self.sim.goal)

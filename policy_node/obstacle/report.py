@@ -64,7 +64,7 @@ def write_report(runs: list[Path], out: Path, eval_json: Path | None = None) -> 
     fig.savefig(png, dpi=110)
     plt.close(fig)
     evals = json.loads(eval_json.read_text()) if eval_json else []
-    by_name = {e["name"]: e for e in evals}
+    by_name = {e["name"]: e for e in evals if e.get("latent", "real") == "real"}
     lines = ["| run | mode | env steps | train episodes | train success, last 20 (%) | train collisions, last 20 (%) "
              "| eval success (%) | eval collisions (%) | eval near goal (%) | eval return | thesis success (%) |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -79,7 +79,7 @@ def write_report(runs: list[Path], out: Path, eval_json: Path | None = None) -> 
         if e["mode"] == "baseline":
             lines.append(f"| {e['name']} | - | 0 | - | - | - | {e['success_rate']:.0f} | {e['collision_rate']:.0f} "
                          f"| {e['near_goal_rate']:.0f} | {e['mean_return']:.1f} | - |")
-    lines += ["", *group_table(rows, by_name)]
+    lines += ["", *group_table(rows, by_name), *ablation_table(evals)]
     with open(out / "results.csv", "w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(["run", "mode", "obstacles", "steps", "episodes", "train_success_last20",
@@ -101,6 +101,19 @@ def write_report(runs: list[Path], out: Path, eval_json: Path | None = None) -> 
 def _pm(values: list[float]) -> str:
     arr = np.array([v for v in values if np.isfinite(v)], dtype=float)
     return f"{np.mean(arr):.0f} ± {np.std(arr):.0f}" if arr.size else "-"
+
+
+def ablation_table(evals: list[dict]) -> list[str]:
+    """Markdown lines: every run's evaluation under each latent it was evaluated with (obstacle_eval --latent)."""
+    runs = [e for e in evals if e.get("mode") != "baseline"]
+    if not any(e.get("latent", "real") != "real" for e in runs):
+        return []
+    lines = ["", "Latent ablation (policy_node.obstacle.evaluation; same held-out episodes):", "",
+             "| run | latent | eval success (%) | eval collisions (%) | eval return |", "|---|---|---|---|---|"]
+    for e in runs:
+        lines.append(f"| {e['name']} | {e.get('latent', 'real')} | {e['success_rate']:.0f} | {e['collision_rate']:.0f} "
+                     f"| {e['mean_return']:.1f} |")
+    return lines
 
 
 def group_table(rows: list[dict], evals: dict[str, dict]) -> list[str]:

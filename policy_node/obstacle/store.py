@@ -55,7 +55,8 @@ def ship(run_dir: Path, evaluations: list[dict], root: Path = POLICY_ROOT) -> Pa
     run_dir = Path(run_dir)
     train = json.loads((run_dir / "train.json").read_text())
     mode = train["config"]["mode"]
-    own = [e for e in evaluations if e.get("name") == run_dir.name]
+    # The deployed latent's evaluation; the ablations (obstacle_eval --latent) are not the policy's record.
+    own = [e for e in evaluations if e.get("name") == run_dir.name and e.get("latent", "real") == "real"]
     if not own:
         raise ValueError(f"no evaluation of run {run_dir.name} among {[e.get('name') for e in evaluations]}")
     encoder = Path(train["encoder"]["weights"])

@@ -15,6 +15,10 @@ sim_bridge:
     seed: 0
     # Obstacles of the obstacle task. [in [1, 3]]
     n_obstacles: 1
+    # Where the obstacle task's first obstacle sits (sim_bridge/obstacles.py): on the straight
+    # start-goal segment (centred), beside it to a random side (offset), or beside it and twice the
+    # size (offset_large). [one of centred, offset, offset_large]
+    obstacle_layout: centred
     # lockstep: one 1 ms physics step per torque command; realtime: a wall-clock paced 1 kHz loop.
     # [one of lockstep, realtime]
     mode: lockstep

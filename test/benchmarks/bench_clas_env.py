@@ -3,7 +3,10 @@
 Target (issue #23): a dual-arm-lift environment step (one 50 ms policy step, 25 physics steps of 2 ms)
 costs about 1 ms. Printed per scene: the environment step with uniform random actions, the bare
 ``mj_step`` it contains, the step with a scripted coordinated lift (the pot held up, the constraint
-solver busy), reset and construction, and the latent action model's ELBO update at batch 256.
+solver busy), reset and construction, and the latent action model's ELBO update at batch 256; for
+dual-arm-lift also the step through the deployment's controllers (``clas_train --control controller``,
+:class:`clas.deployed_env.DeployedLiftEnv`: 50 physics steps of 1 ms, two 1 kHz JV controllers with their
+safety layer) and the velocity-actuator step at the same 1 ms physics.
 """
 from __future__ import annotations
 
@@ -21,6 +24,7 @@ import mujoco  # noqa: E402
 import torch  # noqa: E402
 
 from clas.config import LatentModelConfig  # noqa: E402
+from clas.deployed_env import DeployedLiftEnv  # noqa: E402
 from clas.envs import make_env  # noqa: E402
 from clas.model import LatentActionModel  # noqa: E402
 from test_clas_envs import tcp_velocity_action  # noqa: E402
@@ -74,6 +78,23 @@ def bench_scene(scene: str) -> None:
           f"(incl. the Jacobian script); reset {reset * 1e3:.3f} ms; construction {build * 1e3:.0f} ms")
 
 
+def bench_deployed() -> None:
+    rng = np.random.default_rng(0)
+    for name, env in (("velocity actuators, 1 ms physics", make_env("dual-arm-lift", physics_dt=0.001)),
+                      ("deployment's controllers (safety layer on), 1 ms physics", DeployedLiftEnv())):
+        env.reset(seed=0)
+        actions = rng.uniform(-1, 1, (1000, *env.action_space.shape))
+
+        def random_steps(n: int) -> None:
+            for k in range(n):
+                _, _, terminated, truncated, _ = env.step(actions[k % len(actions)])
+                if terminated or truncated:
+                    env.reset(seed=k)
+
+        step = best_of(3, random_steps, 200)
+        print(f"dual-arm-lift through {name}: env step (random actions) {step * 1e3:.2f} ms = {1 / step:.0f} steps/s")
+
+
 def bench_model(n_agents: int) -> None:
     cfg = LatentModelConfig(n_agents=n_agents)
     model = LatentActionModel(cfg)
@@ -100,6 +121,7 @@ def main() -> None:
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; mujoco {mujoco.__version__}")
     for scene in ("dual-arm-lift", "four-arm-lift"):
         bench_scene(scene)
+    bench_deployed()
     for n in (2, 4):
         bench_model(n)
 

@@ -1,8 +1,8 @@
 <!-- dual-arm-lift (thesis §8.4.1): two Pandas on mounts at either side of the table lift a pot by its two
-     handles. The arms are attached by clas/scene.py at mount_0 and mount_1 with the prefixes arm_0/ and
+     handles. The arms are attached by sim_bridge/lift_scene.py at mount_0 and mount_1 with the prefixes arm_0/ and
      arm_1/; each handle is held by a connect constraint to its arm's TCP ("a distance constraint ...
      because it constrains the position but leaves rotational coordinates free").
-     Geometry: in the home posture (clas.scene.Q_HOME) the TCP is 0.50 m in front of the base, 0.08 m
+     Geometry: in the home posture (sim_bridge.lift_scene.Q_HOME) the TCP is 0.50 m in front of the base, 0.08 m
      above the base's plane; a base 0.62 m from the pot's centre puts the TCP on the handle's grip point
      (0.12 m from the centre, 0.08 m up). -->
 <mujoco model="dual_arm_lift">
@@ -33,7 +33,7 @@
   </worldbody>
   <equality>
     <!-- anchor: the grip point in the pot's frame; the TCP-side anchor is set at every reset
-         (clas.envs) so that the constraint holds exactly where the episode starts. -->
+         (sim_bridge.lift_scene.reset_lift) so that the constraint holds exactly where the episode starts. -->
     <connect name="weld_0" body1="pot" body2="arm_0/panda_hand_tcp" anchor="-0.12 0 0.08"/>
     <connect name="weld_1" body1="pot" body2="arm_1/panda_hand_tcp" anchor="0.12 0 0.08"/>
   </equality>

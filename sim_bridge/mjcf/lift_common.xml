@@ -4,7 +4,7 @@
      with the other's conaffinity):
        table and pot base ... 1 / 1   (pot on the table; arms on both)
        pot walls, handles ... 0 / 2   (arms only: the walls stay out of the table contact)
-       arm capsules ......... 2 / 1   (added by clas/scene.py; arms touch table, pot, not each other)
+       arm capsules ......... 2 / 1   (added by sim_bridge/lift_scene.py; arms touch table, pot, not each other)
      The robots' mesh geoms are visual only. -->
 <mujoco model="clas_lift_common">
   <!-- 2 ms physics step (robosuite's default, on which the thesis's environments were built). -->
