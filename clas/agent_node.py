@@ -30,6 +30,8 @@ One agent of a CLAS policy (clas.export): its own arm's joint states and the pot
 
 
 FIRST_ACTION = "first action for the policy step at sim time"
+# Joint states kept for the take thread: 2 s of the bridge's 10 ms resends at a policy step (see below).
+JOINT_STATE_HISTORY = 200
 
 
 class ConfigError(ValueError):
@@ -42,6 +44,7 @@ def _make_node():
     from msg_defs.msg import PolicyAction
     from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
+    from rclpy.qos import QoSProfile
     from sensor_msgs.msg import JointState
 
     from clas.agent import CONTROL_HZ, AgentError, ClasAgent
@@ -73,8 +76,14 @@ def _make_node():
             # is one the sim has stepped past (it waits at a policy step only for this agent's action; before the
             # first one it goes on without it), and deciding it would send an action for a step that is over.
             # Each state still counts for o_i's lagged TCP pose.
+            # A history deep enough for the bridge's resends: while the sim waits at a policy step it republishes
+            # that step's state every lockstep_resend_timeout (10 ms), and with the sensor profile's 5 a take
+            # thread held off for 40 ms on a loaded host found only copies of it, the state 1 ms before evicted.
+            joint_qos = topics.qos_for(topics.JOINT_STATES)
+            joint_qos = QoSProfile(history=joint_qos.history, depth=JOINT_STATE_HISTORY,
+                                   reliability=joint_qos.reliability, durability=joint_qos.durability)
             self._joint_states = TakeThread(
-                RawTake(self, JointState, self.joint_topic.name, topics.qos_for(topics.JOINT_STATES)),
+                RawTake(self, JointState, self.joint_topic.name, joint_qos),
                 raw_cdr.JointStateDecoder().decode, self.on_joint_state,
                 lambda error: self._drop("joint state", str(error)), self.lock, "joint_states", drain=True)
             # The first forward pass of a torch module (and the first FK) costs far more than the next ones:

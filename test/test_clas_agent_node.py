@@ -118,3 +118,69 @@ def test_a_bad_configuration_stops_the_node_with_a_clear_error(args, message):
                             timeout=120)
     assert result.returncode == 2, result.stderr
     assert re.search(message, result.stderr), result.stderr
+
+
+def test_the_state_before_a_policy_step_outlasts_the_bridges_resends_of_the_steps_own(tmp_path):
+    """o_i's TCP pose comes from the state 1 ms before the step's. While the sim waits at a step the bridge
+    resends that step's state every 10 ms; an agent held off meanwhile (here: stopped, as a loaded host's
+    scheduler can) must still find the earlier state when it wakes, not only copies of the later one."""
+    import signal
+    import time
+
+    sim = LiftSim(seed=3)
+    q, qd = sim.q(AGENT), sim.qd(AGENT)
+    position, quat = sim.pot_pose()
+    q_before, q_step = q + 0.02, q + 0.05  # the states at 49 and 50 ms differ, so the action says which was used
+    core = ClasAgent(DEFAULT_POLICY_DIR, AGENT)
+    expected = core.act(core.agent_observation(q_step, qd, q_before), core.central_observation(position, quat))
+    encoder = raw_cdr.JointStateEncoder(panda_limits.JOINT_NAMES)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = Node("agent_lag_probe", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    ns = topics.arm_namespace(AGENT)
+    joint_pub = node.create_publisher(JointState, topics.in_namespace(topics.JOINT_STATES, ns).name,
+                                      topics.qos_for(topics.JOINT_STATES))
+    pose_pub = node.create_publisher(PoseStamped, topics.POT_POSE.name, topics.qos_for(topics.POT_POSE))
+    actions: list[PolicyAction] = []
+    sub = node.create_subscription(PolicyAction, topics.in_namespace(topics.POLICY_ACTION, ns).name, actions.append,
+                                   topics.qos_for(topics.POLICY_ACTION))
+    log = tmp_path / "agent.log"
+    spin = lambda: executor.spin_once(timeout_sec=0.02)  # noqa: E731
+    step_ns = 50_000_000
+    try:
+        with process([executable("clas_agent"), "--ros-args", "-p", f"agent:={AGENT}"], log) as proc:
+            wait_for_discovery([joint_pub, pose_pub, sub], log=log)
+
+            def decided(stamp_ns: int, send) -> bool:
+                send()
+                spin()
+                return any(a.header.stamp.nanosec == stamp_ns for a in actions)
+
+            # The first decision (step 0) takes its own state by rule.
+            assert wait_until(lambda: decided(0, lambda: (pose_pub.publish(_pose(0, position, quat)),
+                                                          joint_pub.publish(encoder.encode(0, 0, q, qd, qd * 0)))),
+                              30, period=0.2), log.read_text()
+            # Step 1's pose, then, with the agent stopped, the state at 49 ms and 30 resends of the one at 50 ms.
+            assert wait_until(lambda: (pose_pub.publish(_pose(step_ns, position, quat)), spin(),
+                                       "pot pose" not in log.read_text())[2], 1.0)
+            time.sleep(0.3)
+            proc.send_signal(signal.SIGSTOP)
+            try:
+                joint_pub.publish(encoder.encode(0, step_ns - 1_000_000, q_before, qd, qd * 0))
+                for _ in range(30):
+                    joint_pub.publish(encoder.encode(0, step_ns, q_step, qd, qd * 0))
+                time.sleep(0.5)
+            finally:
+                proc.send_signal(signal.SIGCONT)
+            assert wait_until(lambda: decided(step_ns, lambda: None), 30, period=0.1), log.read_text()
+            first = next(a for a in actions if a.header.stamp.nanosec == step_ns)
+            np.testing.assert_allclose(first.data, expected, atol=1e-6)
+            proc.send_signal(signal.SIGINT)
+            proc.wait(timeout=30)
+        assert "0 steps after the first without the state 1 ms before" in log.read_text(), log.read_text()
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        context.try_shutdown()
