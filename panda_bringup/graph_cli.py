@@ -27,7 +27,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--max-restarts", type=int, default=3)
     p.add_argument("--duration", type=float, default=None, help="wall seconds to run (default: until Ctrl-C)")
     p.add_argument("--seed", type=int, default=None, help="first episode's seed (overrides the params file)")
-    p.add_argument("--sim-profile", choices=SIM_PROFILES, default=None, help="robot: nominal or gap")
+    p.add_argument("--sim-profile", choices=SIM_PROFILES, default=None, help="robot: nominal, gap or gap_harsh")
     p.add_argument("--mode", choices=("lockstep", "realtime"), default=None,
                    help="sim bridge and controller mode (default: the params file's, lockstep)")
     p.add_argument("--record", type=Path, default=None, help="also run bag_recorder into this bag directory")

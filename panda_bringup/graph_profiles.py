@@ -55,7 +55,7 @@ PROFILES: dict[str, Profile] = {
 }
 
 RECORDER = "bag_recorder"
-SIM_PROFILES = ("nominal", "gap")
+SIM_PROFILES = ("nominal", "gap", "gap_harsh")
 
 
 def default_params_file(profile: str) -> Path:

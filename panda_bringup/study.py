@@ -237,7 +237,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--spaces", nargs="+", choices=ACTION_SPACES, default=None,
                    help="action spaces (default: every shipped policy of the task)")
     p.add_argument("--episodes", type=int, default=3, help="graph episodes per space (seeds 0, 1, ...)")
-    p.add_argument("--sim-profile", choices=("gap", "nominal"), default="gap", help="the robot of the graph runs")
+    p.add_argument("--sim-profile", choices=("gap", "gap_harsh", "nominal"), default="gap", help="the robot of the graph runs")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="bags, tables and plots go here")
     p.add_argument("--timeout", type=float, default=300.0, help="wall seconds per graph episode")
     p.add_argument("--resume", action="store_true", help="reuse the finished runs in --out instead of running them again")

@@ -22,7 +22,7 @@ def _task_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--control-hz", type=int, default=DEFAULT_CONTROL_HZ,
                    help="controller rate in training (240; the thesis's 120 is unstable here, see policy_node.envs; "
                         "up to 1000)")
-    p.add_argument("--profile", default="nominal", help="simulator profile (nominal, gap)")
+    p.add_argument("--profile", default="nominal", help="simulator profile (nominal, gap, gap_harsh)")
 
 
 def train_main(argv: list[str] | None = None) -> int:
@@ -103,6 +103,8 @@ def eval_main(argv: list[str] | None = None) -> int:
     p.add_argument("--push-episodes", type=int, default=30)
     p.add_argument("--reach-episodes", type=int, default=0,
                    help="reach: episodes with sampled goals after the 27-goal grid")
+    p.add_argument("--action-delay", type=int, default=0,
+                   help="policy-level latency: each action is applied this many policy steps after its decision")
     p.add_argument("--out", type=Path, default=None, help="output prefix (default: <model dir>/eval)")
     p.add_argument("--ship", action="store_true", help="copy into policy_node/policies and update the manifest")
     args = p.parse_args(argv)
@@ -113,6 +115,8 @@ def eval_main(argv: list[str] | None = None) -> int:
 
     shipped = args.model.with_name("policy.json")
     meta = json.loads(shipped.read_text()) if shipped.is_file() else training_metadata(args.model)
+    if args.ship and args.action_delay:
+        p.error("--ship records the policy's own evaluation, not one with --action-delay")
     model = PPO.load(args.model, device="cpu")
     summary = evaluate(model, meta["task"], meta["action_space"], profile=args.profile or meta["profile"],
                        control_hz=args.control_hz or meta["control_hz"], push_episodes=args.push_episodes,
@@ -120,7 +124,7 @@ def eval_main(argv: list[str] | None = None) -> int:
                        box_orientation=meta["observation_spec"]["name"] == "push_pose",
                        controller_config=controller_config(meta),
                        robot_model=meta["observation_spec"].get("robot_model", "panda"),
-                       reach_episodes=args.reach_episodes)
+                       reach_episodes=args.reach_episodes, action_delay=args.action_delay)
     out = args.out or args.model.with_name("eval")
     write_reports([summary], out, f"{meta['task']} {meta['action_space']}")
     print(json.dumps({k: v for k, v in summary.items() if k != "per_episode"}, indent=1))

@@ -17,6 +17,8 @@ The policy acts deterministically (the mean of its Gaussian).
 from __future__ import annotations
 
 import json
+from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -45,6 +47,26 @@ class EpisodeResult:
     ecv: float
     nte: float
     episode_return: float
+
+
+class DelayedPolicy:
+    """``act`` with a policy-level latency of ``steps`` policy periods: the action applied at step k is the one
+    decided at step k - steps (a deployment whose observation-to-action path takes that long: network,
+    inference, a slow host). Until the first decision has arrived the first one acts, as if it had come at
+    once: every action space then starts as undelayed, where "hold still" would mean a different action
+    in each. One per episode."""
+
+    def __init__(self, act: Callable[[np.ndarray], np.ndarray], steps: int) -> None:
+        if steps < 0:
+            raise ValueError(f"action delay must be >= 0 policy steps, got {steps}")
+        self.act, self.steps = act, int(steps)
+        self._decided: deque[np.ndarray] = deque()
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        self._decided.append(np.array(self.act(obs), copy=True))
+        if len(self._decided) > self.steps + 1:
+            self._decided.popleft()
+        return self._decided[0]
 
 
 def run_episode(env: PandaEnv, act, options: dict) -> EpisodeResult:
@@ -78,7 +100,7 @@ def evaluate(model, task: str, action_space: str, profile: str = "nominal", cont
              push_episodes: int = PUSH_EVAL_EPISODES, grid_points: int = GRID_POINTS,
              safety: bool = False, box_orientation: bool = False, progress: bool = True,
              controller_config: dict | None = None, robot_model: str = "panda",
-             reach_episodes: int = 0) -> dict:
+             reach_episodes: int = 0, action_delay: int = 0) -> dict:
     """Evaluate an SB3 model (anything with ``predict``) and return figures plus episodes.
 
     ``reach_episodes``: reach only, this many episodes with goals the simulator samples
@@ -87,7 +109,8 @@ def evaluate(model, task: str, action_space: str, profile: str = "nominal", cont
 
     ``controller_config``: the settings the policy was trained with
     (:func:`policy_node.policy_store.controller_config`); None: the controller defaults.
-    With ``safety`` the robot's torque-rate limit is on too, as deployed.
+    With ``safety`` the robot's torque-rate limit is on too, as deployed. ``action_delay``: policy periods
+    between a decision and its action (:class:`DelayedPolicy`).
     """
     env = PandaEnv(task, action_space, control_hz=control_hz, profile=profile, seed=0, safety=safety,
                    box_orientation=box_orientation, controller_config=controller_config,
@@ -98,11 +121,12 @@ def evaluate(model, task: str, action_space: str, profile: str = "nominal", cont
         cases += [{"episode_seed": REACH_EVAL_SEED0 + i} for i in range(reach_episodes)]
     else:
         cases = [{"episode_seed": PUSH_EVAL_SEED0 + i} for i in range(push_episodes)]
-    results = [run_episode(env, act, c)
+    results = [run_episode(env, DelayedPolicy(act, action_delay) if action_delay else act, c)
                for c in tqdm(cases, desc=f"eval {task}/{action_space}", disable=not progress, mininterval=5.0)]
     env.close()
     summary = summarize(results)
     summary.update(task=task, action_space=action_space, profile=profile, control_hz=control_hz, safety=safety,
+                   action_delay=int(action_delay),
                    controller_config=dict(controller_config or {}))
     if robot_model != "panda":
         summary["robot_model"] = robot_model

@@ -11,9 +11,9 @@ sim_bridge:
   profile:
     type: string
     default_value: nominal
-    description: "Robot profile: nominal (the training simulator) or gap (the stand-in for the real robot)."
+    description: "Robot profile: nominal (the training simulator), gap (the stand-in for the real robot) or gap_harsh (a worse real robot: twice the identified friction, a 1 kg payload, quantised encoders; sim_bridge/profiles.py)."
     validation:
-      one_of<>: [[nominal, gap]]
+      one_of<>: [[nominal, gap, gap_harsh]]
   robot_model:
     type: string
     default_value: panda

@@ -23,7 +23,20 @@ inertia ~0.1 kg m^2 on the large joints):
 - joint-encoder noise on the reported position and velocity,
 - a command latency of 3 ms (3 physics steps between command and effect).
 
-The gravity compensation stays nominal in both profiles, as on a real robot
+``gap_harsh`` plays a worse real robot, at the high end of those figures or past them (our design;
+issue #26 found that every policy that succeeds in ``nominal`` also succeeds on ``gap``):
+
+- Coulomb friction at φ1 of Gaz et al.'s identified sigmoid friction model (their supplementary
+  code, ``FI_1``: 0.55, 0.87, 0.64, 1.28, 0.84, 0.30, 0.56 N m), the model's full span from backward to
+  forward motion, i.e. twice its ±φ1/2 level about rest: a robot whose friction is double the identified;
+- viscous damping twice ``gap``'s;
+- an unmodelled 1.0 kg payload 5 cm past the TCP: a third of the Panda's rated 3 kg;
+- encoder noise twice ``gap``'s and reported positions quantised to 2π/2^16 rad (a 16-bit encoder;
+  our choice, not a published Panda figure);
+- the same 3 ms command latency (a policy-level latency is the evaluation's ``action_delay``,
+  :mod:`policy_node.evaluation`: it belongs to the deployment, not to the arm).
+
+The gravity compensation stays nominal in every profile, as on a real robot
 with an unknown load. The simulated FR3 (``robot_model="fr3"``) takes the same profiles: its URDF
 lacks the rotor inertia as the Panda's does, and the gap's amounts are of the same order.
 """
@@ -50,7 +63,13 @@ class DynamicsProfile:
     payload_radius: float = 0.03  # m, payload treated as a solid sphere for its inertia
     encoder_noise_q: float = 0.0  # rad, std of the reported joint position
     encoder_noise_qd: float = 0.0  # rad/s, std of the reported joint velocity
+    encoder_resolution: float = 0.0  # rad; > 0: the reported position is a multiple of it
     latency_steps: int = 0  # physics steps (1 ms) between a command and its effect
+
+    @property
+    def noiseless(self) -> bool:
+        """The reported joint state is the simulator's own."""
+        return self.encoder_noise_q == 0.0 and self.encoder_noise_qd == 0.0 and self.encoder_resolution == 0.0
 
     def apply(self, model: mujoco.MjModel) -> None:
         """Change a freshly compiled scene model in place to this profile's physics."""
@@ -86,7 +105,22 @@ GAP = DynamicsProfile(
     encoder_noise_qd=2e-3,
     latency_steps=3,
 )
-PROFILES: dict[str, DynamicsProfile] = {p.name: p for p in (NOMINAL, GAP)}
+# Gaz et al. (RA-L 2019), identified friction: tau_f = FI_1 / (1 + exp(-FI_2 (qd + FI_3))) - const.
+GAZ_FRICTION_SPAN = (0.54615, 0.87224, 0.64068, 1.2794, 0.83904, 0.30301, 0.56489)  # FI_1, N m
+GAP_HARSH = DynamicsProfile(
+    name="gap_harsh",
+    frictionloss=GAZ_FRICTION_SPAN,
+    damping=tuple(2.0 * d for d in GAP.damping),
+    armature=GAP.armature,
+    payload_mass=1.0,
+    payload_offset=(0.0, 0.0, 0.05),
+    payload_radius=0.04,
+    encoder_noise_q=2.0 * GAP.encoder_noise_q,
+    encoder_noise_qd=2.0 * GAP.encoder_noise_qd,
+    encoder_resolution=2.0 * np.pi / 2 ** 16,
+    latency_steps=GAP.latency_steps,
+)
+PROFILES: dict[str, DynamicsProfile] = {p.name: p for p in (NOMINAL, GAP, GAP_HARSH)}
 
 
 def profile_by_name(name: str) -> DynamicsProfile:

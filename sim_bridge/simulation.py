@@ -122,7 +122,7 @@ class PandaSim:
         # Slices where the addresses are contiguous (always, for the Panda): training steps the
         # physics 1000 times per simulated second and fancy indexing costs several us a step.
         self._qsl, self._dsl = _as_slice(self._qadr), _as_slice(self._dadr)
-        self._noiseless = self.profile.encoder_noise_q == 0.0 and self.profile.encoder_noise_qd == 0.0
+        self._noiseless = self.profile.noiseless
         self._robot_model = PandaKinematics(robot_model=robot_model)  # the robot's internal (nominal) model
         self._tcp_site = self.model.site(TCP_SITE).id
         self._goal_site = self.model.site("goal").id
@@ -297,6 +297,9 @@ class PandaSim:
         noise_q, noise_qd = encoder_noise(self._noise_rng, self.profile, self.limits.n_joints)
         self._q_meas = self.data.qpos[self._qsl] + noise_q
         self._qd_meas = self.data.qvel[self._dsl] + noise_qd
+        if self.profile.encoder_resolution > 0.0:
+            res = self.profile.encoder_resolution
+            self._q_meas = np.round(self._q_meas / res) * res
 
     # --- state -------------------------------------------------------------------
     @property

@@ -76,6 +76,37 @@ def test_gap_reports_noisy_encoders_and_delays_commands_nominal_does_not():
     assert gap.qd_true[0] > 0.2 * nominal.qd_true[0]
 
 
+def test_gap_harsh_has_the_identified_friction_span_a_heavier_payload_and_quantised_encoders():
+    from panda_common.panda_model import model_frames
+    from sim_bridge.profiles import GAP, GAZ_FRICTION_SPAN
+
+    sim = PandaSim("reach", 0, profile="gap_harsh")
+    dofs = [sim.model.joint(n).dofadr[0] for n in panda_limits.JOINT_NAMES]
+    np.testing.assert_allclose(sim.model.dof_frictionloss[dofs], GAZ_FRICTION_SPAN)
+    np.testing.assert_allclose(sim.model.dof_damping[dofs], 2.0 * np.array(GAP.damping))
+    tcp = sim.model.body(model_frames("panda")[2])
+    assert tcp.mass[0] == 1.0 and tcp.ipos[2] == 0.05  # the unknown payload, 5 cm past the TCP
+    resolution = 2.0 * np.pi / 2 ** 16
+    for _ in range(20):
+        sim.step(np.zeros(7))
+        steps = sim.q / resolution
+        np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)  # multiples of the resolution
+        assert 0 < np.max(np.abs(sim.q - sim.q_true)) < 2e-3
+
+
+def test_gap_harsh_is_further_from_nominal_than_gap():
+    kp = np.array([600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0])
+    kd = np.array([50.0, 50.0, 50.0, 20.0, 20.0, 20.0, 10.0])
+    sag = {}
+    for profile in ("nominal", "gap", "gap_harsh"):
+        sim = PandaSim("reach", seed=0, profile=profile)
+        target, start = sim.q, sim.tcp_position()
+        for _ in range(1000):  # the same joint PD on the unknown payload and friction
+            sim.step(kp * (target - sim.q) - kd * sim.qd)
+        sag[profile] = np.linalg.norm(sim.tcp_position() - start)
+    assert sag["nominal"] < sag["gap"] < sag["gap_harsh"]
+
+
 @pytest.mark.parametrize("n", [1, 3])
 def test_obstacles_are_true_obstacles_resampled_on_every_reset(n):
     sim = PandaSim("obstacle", seed=0, n_obstacles=n)

@@ -5,8 +5,9 @@ sim_bridge:
     # The scene and episodes of the first reset (a /sim/reset may switch it). [one of reach, push,
     # obstacle]
     task: reach
-    # Robot profile: nominal (the training simulator) or gap (the stand-in for the real robot). [one
-    # of nominal, gap]
+    # Robot profile: nominal (the training simulator), gap (the stand-in for the real robot) or
+    # gap_harsh (a worse real robot: twice the identified friction, a 1 kg payload, quantised
+    # encoders; sim_bridge/profiles.py). [one of nominal, gap, gap_harsh]
     profile: nominal
     # The simulated arm: panda, or fr3 (panda_common/fr3_model.py; joints fr3_joint1..7; the reach
     # scene only: push and obstacle refuse it). [one of panda, fr3]
