@@ -58,6 +58,16 @@ def evaluate_condition(task: str, space: str, condition: str, push_episodes: int
     return summary
 
 
+def success_interval(summary: dict) -> tuple[float, float]:
+    """The 95 % Wilson score interval of a summary's success rate, in %."""
+    from scipy.stats import binomtest
+
+    n = int(summary["episodes"])
+    k = round(summary["success_rate"] * n / 100.0)
+    ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
+    return 100.0 * float(ci.low), 100.0 * float(ci.high)
+
+
 def table(out: Path, task: str) -> tuple[str, list[dict]]:
     """The markdown table of every ``OUT/<space>_<condition>.json`` and its rows."""
     from policy_node.evaluation import json_safe
@@ -67,16 +77,22 @@ def table(out: Path, task: str) -> tuple[str, list[dict]]:
     conditions = sorted({s["condition"] for s in found}, key=lambda c: (DEFAULT_CONDITIONS + (c,)).index(c))
     spaces = [s for s in ACTION_SPACES if any(r["action_space"] == s for r in found)]
     by = {(s["action_space"], s["condition"]): s for s in found}
-    lines = [f"### {task}: shipped policies, ROS-free, per robot profile (SR [%] / ACC mean [cm])", "",
+    lines = [f"### {task}: shipped policies, ROS-free, per robot profile (SR [%] [95 % Wilson interval] / "
+             "ACC mean [cm])", "",
              "| space | " + " | ".join(conditions) + " |", "|---|" + "---|" * len(conditions)]
     rows = []
     for space in spaces:
         cells = []
         for c in conditions:
             s = by.get((space, c))
-            cells.append("–" if s is None else f"{s['success_rate']:.0f} / {s['acc_cm_mean']:.1f}")
-            if s is not None:
-                rows.append(json_safe({k: v for k, v in s.items() if k != "per_episode"}))
+            if s is None:
+                cells.append("–")
+                continue
+            lo, hi = success_interval(s)
+            cells.append(f"{s['success_rate']:.0f} [{lo:.0f}, {hi:.0f}] / {s['acc_cm_mean']:.1f}")
+            lo, hi = success_interval(s)
+            rows.append(json_safe({**{k: v for k, v in s.items() if k != "per_episode"},
+                                   "success_ci95": [lo, hi]}))
         lines.append(f"| {space} | " + " | ".join(cells) + " |")
     episodes = sorted({s["episodes"] for s in found})
     lines += ["", f"Episodes per cell: {', '.join(map(str, episodes))}; one shipped policy (one seed) per space; "

@@ -28,7 +28,17 @@ def test_each_cell_is_evaluated_once_and_the_table_has_every_file(tmp_path, caps
     assert {p.name: p.stat().st_mtime_ns for p in tmp_path.glob("JV_*.json")} == cells  # nothing rerun
     table = (tmp_path / "table.md").read_text()
     assert "| space | nominal | gap_harsh+d1 |" in table and table.count("| JV |") == 1
-    assert len(json.loads((tmp_path / "table.json").read_text())) == 2
+    rows = json.loads((tmp_path / "table.json").read_text())
+    assert len(rows) == 2 and all(lo <= r["success_rate"] <= hi for r in rows for lo, hi in [r["success_ci95"]])
+
+
+def test_the_success_interval_is_wilsons():
+    from policy_node.profile_transfer import success_interval
+
+    lo, hi = success_interval({"episodes": 27, "success_rate": 100.0 * 23 / 27})
+    assert abs(lo - 67.52) < 0.01 and abs(hi - 94.08) < 0.01  # scipy's Wilson interval for 23 of 27
+    lo, hi = success_interval({"episodes": 27, "success_rate": 0.0})
+    assert lo == 0.0 and 12.0 < hi < 13.0
 
 
 def test_a_bad_condition_or_an_unshipped_space_is_refused(tmp_path):
