@@ -55,8 +55,9 @@ def test_shipped_policy_replays_its_first_evaluation_episode(mode):
     # MuJoCo, the renderer and torch). What holds for every such perturbation is the outcome.
     assert outcome(first) == outcome(recorded), (first, recorded)
     assert np.isfinite(first["final_distance"])
-    if recorded["success"]:
-        assert first["final_distance"] < man["env"]["goal_radius"]
+    # No bound on the final distance beyond near_goal's: a success is the hold completed at some step, and
+    # the episode goes on to its time limit (policy_node.obstacle.env), so the TCP may end outside the 5 cm
+    # ball it held (6.3 cm on one CI machine, 1.5 cm in the manifest's record, made when success ended it).
     # On one machine the episode is the same to the last bit, and its outcome survives a
     # perturbation the size of those float differences: the property that makes it reproducible.
     assert episode() == first
