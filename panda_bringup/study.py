@@ -82,14 +82,16 @@ def sim_success(task: str, space: str) -> tuple[float, float, int]:
 
 
 def graph_episode(task: str, space: str, seed: int, sim_profile: str, run_dir: Path, timeout: float,
-                  progress: bool) -> Path:
-    """One recorded episode of the shipped policy through the graph; returns the bag."""
+                  progress: bool, action_delay: int = 0) -> Path:
+    """One recorded episode of the shipped policy through the graph; returns the bag. ``action_delay``:
+    the policy node's policy-level latency in policy steps."""
     from policy_node.policy_store import policy_dir
     from panda_bringup.graph_episode import run_graph_episode
     from panda_bringup.graph_profiles import default_params_file, load_params
 
     params = load_params(default_params_file(task))
-    params["policy"].update(policy_path=str(policy_dir(task, space) / "model.zip"), action_space=space)
+    params["policy"].update(policy_path=str(policy_dir(task, space) / "model.zip"), action_space=space,
+                            action_delay=int(action_delay))
     params["controller"].update(action_space=space, safety_layer=True)
     if task == "push":
         params["policy"]["object_source"] = "tracker"
@@ -112,8 +114,11 @@ def bag_metrics(bag: Path, run_dir: Path, task: str, space: str, seed: int):
 
 
 def run_study(task: str, spaces: list[str], episodes: int, sim_profile: str, out: Path, timeout: float,
-              progress: bool = True, keep_going: bool = True, resume: bool = False) -> list[SpaceResult]:
-    """``resume``: evaluate the bag of a run that finished before (its summary.json) instead of running it again."""
+              progress: bool = True, keep_going: bool = True, resume: bool = False,
+              action_delay: int = 0) -> list[SpaceResult]:
+    """``resume``: evaluate the bag of a run that finished before, on the same robot and delay, instead of
+    running it again."""
+    setting = f"{sim_profile}\n" if not action_delay else f"{sim_profile} action_delay {int(action_delay)}\n"
     out.mkdir(parents=True, exist_ok=True)
     results = []
     for space in spaces:
@@ -124,13 +129,13 @@ def run_study(task: str, spaces: list[str], episodes: int, sim_profile: str, out
             run_dir = out / f"{task}_{space}_s{seed}"
             done = run_dir / "done"
             try:
-                if not (resume and done.is_file()):
+                if not (resume and done.is_file() and done.read_text() == setting):
                     if run_dir.exists():
                         import shutil
                         shutil.rmtree(run_dir)
                     run_dir.mkdir(parents=True)
-                    graph_episode(task, space, seed, sim_profile, run_dir, timeout, progress)
-                    done.write_text(f"{sim_profile}\n")
+                    graph_episode(task, space, seed, sim_profile, run_dir, timeout, progress, action_delay)
+                    done.write_text(setting)
                 bag = run_dir / "bag"
                 try:
                     reports.append(bag_metrics(bag, run_dir, task, space, seed))
@@ -167,12 +172,15 @@ def row_text(r: SpaceResult) -> str:
             + (f"; errors: {'; '.join(r.errors)}" if r.errors else ""))
 
 
-def markdown(results: list[SpaceResult], task: str, sim_profile: str, episodes: int) -> str:
+def markdown(results: list[SpaceResult], task: str, sim_profile: str, episodes: int, action_delay: int = 0) -> str:
+    delay = (f", each action {action_delay} policy step(s) after its decision (policy `action_delay`)"
+             if action_delay else "")
     lines = [f"# Sim-to-real study, {task} (Table 6.{2 if task == 'reach' else 3} of the thesis)", "",
              f"SR sim: ROS-free evaluation in `nominal` as trained. The rest: {episodes} episode(s) per space "
-             f"through the node graph on `{sim_profile}` (1 kHz lockstep controller, safety layer on), recorded; "
+             f"through the node graph on `{sim_profile}` (1 kHz lockstep controller, safety layer on{delay}), recorded; "
              "OTE: the recorded actions replayed open loop in `nominal`.", "",
-             "| space | trained steps | SR sim [%] | SR gap [%] | ACC gap [cm] | ECV [%] | NTE | OTE [rad] | OTE [cm] |",
+             f"| space | trained steps | SR sim [%] | SR {sim_profile} [%] | ACC {sim_profile} [cm] | ECV [%] | NTE | "
+             "OTE [rad] | OTE [cm] |",
              "|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         lines.append(f"| {r.action_space} | {r.policy_steps_trained // 1000} k | {_f(r.sr_sim, '.0f')} | "
@@ -213,9 +221,10 @@ def plots(results: list[SpaceResult], task: str, out: Path) -> list[Path]:
     return paths
 
 
-def write_reports(results: list[SpaceResult], task: str, sim_profile: str, episodes: int, out: Path) -> list[Path]:
+def write_reports(results: list[SpaceResult], task: str, sim_profile: str, episodes: int, out: Path,
+                  action_delay: int = 0) -> list[Path]:
     written = [out / f"{task}_study.md", out / f"{task}_study.csv", out / f"{task}_study.json"]
-    written[0].write_text(markdown(results, task, sim_profile, episodes))
+    written[0].write_text(markdown(results, task, sim_profile, episodes, action_delay))
     with open(written[1], "w", newline="") as f:
         w = csv.writer(f)
         keys = [k for k in asdict(results[0]) if k not in ("bags", "errors")] if results else []
@@ -238,12 +247,16 @@ def main(argv: list[str] | None = None) -> int:
                    help="action spaces (default: every shipped policy of the task)")
     p.add_argument("--episodes", type=int, default=3, help="graph episodes per space (seeds 0, 1, ...)")
     p.add_argument("--sim-profile", choices=("gap", "gap_harsh", "nominal"), default="gap", help="the robot of the graph runs")
+    p.add_argument("--action-delay", type=int, default=0,
+                   help="policy steps between the policy's decision and its action (the policy node's action_delay)")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="bags, tables and plots go here")
     p.add_argument("--timeout", type=float, default=300.0, help="wall seconds per graph episode")
     p.add_argument("--resume", action="store_true", help="reuse the finished runs in --out instead of running them again")
     args = p.parse_args(sys.argv[1:] if argv is None else argv)
     if args.episodes < 1:
         p.error("--episodes must be >= 1")
+    if args.action_delay < 0:
+        p.error("--action-delay must be >= 0")
     os.environ.setdefault("MUJOCO_GL", "egl")
     spaces = args.spaces or shipped_spaces(args.task)
     missing = [s for s in spaces if s not in shipped_spaces(args.task)]
@@ -251,8 +264,9 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"no shipped {args.task} policy for {', '.join(missing)}")
     start = time.monotonic()
     results = run_study(args.task, spaces, args.episodes, args.sim_profile, args.out.resolve(), args.timeout,
-                        resume=args.resume)
-    for path in write_reports(results, args.task, args.sim_profile, args.episodes, args.out.resolve()):
+                        resume=args.resume, action_delay=args.action_delay)
+    for path in write_reports(results, args.task, args.sim_profile, args.episodes, args.out.resolve(),
+                              args.action_delay):
         print(f"wrote {path}")
     print(f"study took {time.monotonic() - start:.0f} s")
     return 0 if all(r.episodes for r in results) else 1

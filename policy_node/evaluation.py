@@ -17,7 +17,6 @@ The policy acts deterministically (the mean of its Gaussian).
 from __future__ import annotations
 
 import json
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,6 +24,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from policy_node.action_delay import ActionDelay
 from policy_node.envs import PandaEnv
 from sim_bridge.simulation import REACH_GOAL_HIGH, REACH_GOAL_LOW
 
@@ -50,23 +50,14 @@ class EpisodeResult:
 
 
 class DelayedPolicy:
-    """``act`` with a policy-level latency of ``steps`` policy periods: the action applied at step k is the one
-    decided at step k - steps (a deployment whose observation-to-action path takes that long: network,
-    inference, a slow host). Until the first decision has arrived the first one acts, as if it had come at
-    once: every action space then starts as undelayed, where "hold still" would mean a different action
-    in each. One per episode."""
+    """``act`` with a policy-level latency of ``steps`` policy periods (:class:`~policy_node.action_delay.ActionDelay`):
+    the action applied at step k is the one decided at step k - steps. One per episode."""
 
     def __init__(self, act: Callable[[np.ndarray], np.ndarray], steps: int) -> None:
-        if steps < 0:
-            raise ValueError(f"action delay must be >= 0 policy steps, got {steps}")
-        self.act, self.steps = act, int(steps)
-        self._decided: deque[np.ndarray] = deque()
+        self.act, self.delay = act, ActionDelay(steps)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        self._decided.append(np.array(self.act(obs), copy=True))
-        if len(self._decided) > self.steps + 1:
-            self._decided.popleft()
-        return self._decided[0]
+        return self.delay(self.act(obs))
 
 
 def run_episode(env: PandaEnv, act, options: dict) -> EpisodeResult:

@@ -74,6 +74,7 @@ def _make_node():
     from sensor_msgs.msg import JointState
 
     from msg_defs.msg import LatentState, PolicyAction
+    from policy_node.action_delay import ActionDelay
     from panda_common.tasks.observation import box_yaw
     from panda_common import panda_limits, raw_cdr, sim_clock
     from panda_common.hot_path import RawTake, TakeThread, locked
@@ -86,6 +87,7 @@ def _make_node():
             p = dataclasses.asdict(SCHEMA.declare(self))
             rate = p.pop("rate_hz")
             camera_rate, wait_timeout = p.pop("camera_rate"), p.pop("latent_wait_timeout")
+            self._delay = ActionDelay(p.pop("action_delay"))
             self._sim_time = bool(self.get_parameter("use_sim_time").value)
             self.frame_sync = None
             # On sim time a step that takes a camera frame waits for what the perception node made of
@@ -299,6 +301,8 @@ def _make_node():
             if self.frame_sync is not None and not self.frame_sync.ready(
                     step, self._quiet_reason is not None, time.monotonic()):
                 return
+            if self._last_step is not None and step < self._last_step:
+                self._delay.reset()  # sim time went back: another episode
             self._last_step = step
             try:
                 action, reason = self.runtime.decide(now)
@@ -312,6 +316,8 @@ def _make_node():
             if self._quiet_reason is not None:
                 self.get_logger().info("inputs fresh: publishing actions")
                 self._quiet_reason = None
+                self._delay.reset()  # a new start: no decision of before the silence goes out after it
+            action = self._delay(action)
             msg = PolicyAction()
             set_stamp(msg.header.stamp, round(now * 1e9))
             msg.header.frame_id = WORLD_FRAME

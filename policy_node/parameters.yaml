@@ -58,6 +58,16 @@ policy:
     validation:
       gt<>: [0.0]
       lt_eq<>: [1000.0]
+  action_delay:
+    type: int
+    default_value: 0
+    description: >-
+      Policy steps between a decision and the action published for it (a policy-level latency, the rule of
+      policy_eval --action-delay): the action of step k is the one decided at step k - action_delay, the
+      first decision standing in until then (again after the node was quiet or sim time went back). 0 = act
+      on each decision at once.
+    validation:
+      gt_eq<>: [0]
   joint_state_timeout:
     type: double
     default_value: 0.1

@@ -22,6 +22,14 @@ def test_the_table_has_every_space_and_names_failed_runs():
     assert "| JV | 400 k | 100 | 50 | 3.0 | 2.0 | 0.020 | 0.0030 | 0.50 |" in text
     assert "| JT | 40 k | 4 | – |" in text
     assert "JT seed 0: a node died" in text
+    assert "| SR gap [%] | ACC gap [cm] |" in text
+
+
+def test_the_table_names_the_robot_and_the_policy_delay():
+    text = markdown(_results(), "reach", "gap_harsh", 2, action_delay=1)
+    assert "| SR gap_harsh [%] | ACC gap_harsh [cm] |" in text
+    assert "on `gap_harsh`" in text and "each action 1 policy step(s) after its decision" in text
+    assert "after its decision" not in markdown(_results(), "reach", "gap", 2)
 
 
 def test_reports_are_written_with_nan_as_empty_json(tmp_path):

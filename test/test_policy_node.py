@@ -275,3 +275,38 @@ def test_refuses_a_missing_policy(tmp_path):
                             text=True, timeout=60)
     assert result.returncode == 2, result.stderr
     assert "Traceback" not in result.stderr and "does not exist" in result.stderr
+
+
+def test_action_delay_publishes_each_decision_the_given_steps_later(
+        tiny_policy, recorded_joint_states, driver, tmp_path):
+    """With action_delay 2 the action stamped at step k is the network's on the state of step k - 2 (the
+    policy_eval --action-delay rule, policy_node.action_delay), the first decision standing in before."""
+    from stable_baselines3 import PPO
+
+    from panda_common.tasks.observation import ObservationBuilder, ObservationSpec
+
+    log = tmp_path / "policy.log"
+    with process(policy_args(tiny_policy, action_delay=2), log) as proc:
+        wait_for_subscribers(driver, log)
+        driver.run(0.3, recorded_joint_states[:1])
+        driver.run(1.0, recorded_joint_states, wall_period=0.002, barrier=True)
+        time.sleep(0.3)
+        assert proc.poll() is None
+    model = PPO.load(tiny_policy, device="cpu")
+    builder = ObservationBuilder(ObservationSpec("reach"))
+
+    def decision(msg) -> np.ndarray:
+        state = driver.sent[msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec]
+        return model.predict(builder.build(state[:7], state[7:], GOAL), deterministic=True)[0]
+
+    by_seq = {m.seq: m for m in driver.received()}
+    pairs = [(by_seq[s], by_seq[s - 2]) for s in sorted(by_seq) if s - 2 in by_seq]
+    assert len(pairs) > 30, log.read_text()
+    moved = 0
+    for late, early in pairs:
+        np.testing.assert_allclose(late.data, decision(early), atol=1e-5)
+        moved += not np.allclose(decision(late), decision(early), atol=1e-4)
+    assert moved > 10  # the arm moves: a decision two steps old is another action than the step's own
+    first = min(by_seq)
+    if first == 0 and 1 in by_seq:  # the first decision stands in for the first two steps
+        np.testing.assert_allclose(by_seq[1].data, by_seq[0].data, atol=1e-6)

@@ -27,6 +27,11 @@ policy:
     goal_seed: 0
     # Hz of the actions (thesis - the policy acts at 60 Hz). [> 0.0, <= 1000.0]
     rate_hz: 60.0
+    # Policy steps between a decision and the action published for it (a policy-level latency, the
+    # rule of policy_eval --action-delay): the action of step k is the one decided at step k -
+    # action_delay, the first decision standing in until then (again after the node was quiet or sim
+    # time went back). 0 = act on each decision at once. [>= 0]
+    action_delay: 0
     # s without /joint_states (1 kHz) before the node goes quiet. [> 0.0]
     joint_state_timeout: 0.1
     # s without a box position (the tracker's 30 Hz) before the node goes quiet. [> 0.0]
