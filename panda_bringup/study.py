@@ -157,7 +157,7 @@ def run_study(task: str, spaces: list[str], episodes: int, sim_profile: str, out
             result.ote_rad = float(np.mean([r.ote_rad for r in reports]))
             result.ote_cm = float(np.mean([r.ote_cm for r in reports]))
         results.append(result)
-        print(row_text(result), flush=True)
+        print(row_text(result, sim_profile), flush=True)
     return results
 
 
@@ -165,8 +165,8 @@ def _f(value: float, fmt: str) -> str:
     return "–" if value is None or not np.isfinite(value) else format(value, fmt)
 
 
-def row_text(r: SpaceResult) -> str:
-    return (f"{r.action_space}: SR sim {_f(r.sr_sim, '.0f')} %, SR {r.episodes} gap episodes "
+def row_text(r: SpaceResult, sim_profile: str = "gap") -> str:
+    return (f"{r.action_space}: SR sim {_f(r.sr_sim, '.0f')} %, SR {r.episodes} {sim_profile} episodes "
             f"{_f(r.sr_gap, '.0f')} %, ACC {_f(r.acc_gap_cm, '.1f')} cm, ECV {_f(r.ecv_pct, '.1f')} %, "
             f"NTE {_f(r.nte, '.3f')}, OTE {_f(r.ote_rad, '.4f')} rad / {_f(r.ote_cm, '.2f')} cm"
             + (f"; errors: {'; '.join(r.errors)}" if r.errors else ""))
