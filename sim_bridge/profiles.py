@@ -23,8 +23,8 @@ inertia ~0.1 kg m^2 on the large joints):
 - joint-encoder noise on the reported position and velocity,
 - a command latency of 3 ms (3 physics steps between command and effect).
 
-``gap_harsh`` plays a worse real robot, at the high end of those figures or past them (our design;
-issue #26 found that every policy that succeeds in ``nominal`` also succeeds on ``gap``):
+``gap_harsh`` plays a worse real robot, at the high end of those figures or past them (our design: in the
+graph study every policy that succeeds in ``nominal`` also succeeded on ``gap``):
 
 - Coulomb friction at φ1 of Gaz et al.'s identified sigmoid friction model (their supplementary
   code, ``FI_1``: 0.55, 0.87, 0.64, 1.28, 0.84, 0.30, 0.56 N m), the model's full span from backward to
@@ -33,8 +33,8 @@ issue #26 found that every policy that succeeds in ``nominal`` also succeeds on 
 - an unmodelled 1.0 kg payload 5 cm past the TCP: a third of the Panda's rated 3 kg;
 - encoder noise twice ``gap``'s and reported positions quantised to 2π/2^16 rad (a 16-bit encoder;
   our choice, not a published Panda figure);
-- the same 3 ms command latency (a policy-level latency is the evaluation's ``action_delay``,
-  :mod:`policy_node.evaluation`: it belongs to the deployment, not to the arm).
+- the same 3 ms command latency. A policy-level latency belongs to the deployment, not to the arm: the
+  policy node's ``action_delay`` and ``policy_eval --action-delay`` (:mod:`policy_node.action_delay`).
 
 The gravity compensation stays nominal in every profile, as on a real robot
 with an unknown load. The simulated FR3 (``robot_model="fr3"``) takes the same profiles: its URDF
