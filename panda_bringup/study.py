@@ -69,15 +69,12 @@ def sim_success(task: str, space: str) -> tuple[float, float, int]:
     from stable_baselines3 import PPO
 
     from policy_node.evaluation import evaluate
-    from policy_node.policy_store import controller_config, policy_dir, read_policy_info
+    from policy_node.policy_store import policy_dir, read_policy_info, trained_settings
 
     path = policy_dir(task, space) / "model.zip"
     info = read_policy_info(path)
-    summary = evaluate(PPO.load(path, device="cpu"), task, space, profile="nominal",
-                       control_hz=info["control_hz"], safety=bool(info.get("safety_layer", False)),
-                       progress=False, controller_config=controller_config(info),
-                       push_episodes=int(info.get("evaluation", {}).get("episodes", 30)),
-                       box_orientation=info["observation_spec"]["name"] == "push_pose")
+    summary = evaluate(PPO.load(path, device="cpu"), task, space, profile="nominal", progress=False,
+                       push_episodes=int(info.get("evaluation", {}).get("episodes", 30)), **trained_settings(info))
     return summary["success_rate"], summary["acc_cm_mean"], int(info["steps"])
 
 

@@ -111,20 +111,21 @@ def eval_main(argv: list[str] | None = None) -> int:
     from stable_baselines3 import PPO
 
     from policy_node.evaluation import evaluate, write_reports
-    from policy_node.policy_store import controller_config, ship, training_metadata
+    from policy_node.policy_store import ship, trained_settings, training_metadata
 
     shipped = args.model.with_name("policy.json")
     meta = json.loads(shipped.read_text()) if shipped.is_file() else training_metadata(args.model)
     if args.ship and args.action_delay:
         p.error("--ship records the policy's own evaluation, not one with --action-delay")
     model = PPO.load(args.model, device="cpu")
+    settings = trained_settings(meta)
+    if args.control_hz:
+        settings["control_hz"] = args.control_hz
+    if args.safety is not None:
+        settings["safety"] = args.safety
     summary = evaluate(model, meta["task"], meta["action_space"], profile=args.profile or meta["profile"],
-                       control_hz=args.control_hz or meta["control_hz"], push_episodes=args.push_episodes,
-                       safety=bool(meta.get("safety_layer", False)) if args.safety is None else args.safety,
-                       box_orientation=meta["observation_spec"]["name"] == "push_pose",
-                       controller_config=controller_config(meta),
-                       robot_model=meta["observation_spec"].get("robot_model", "panda"),
-                       reach_episodes=args.reach_episodes, action_delay=args.action_delay)
+                       push_episodes=args.push_episodes, reach_episodes=args.reach_episodes,
+                       action_delay=args.action_delay, **settings)
     out = args.out or args.model.with_name("eval")
     write_reports([summary], out, f"{meta['task']} {meta['action_space']}")
     print(json.dumps({k: v for k, v in summary.items() if k != "per_episode"}, indent=1))

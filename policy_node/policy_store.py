@@ -45,6 +45,16 @@ def controller_config(info: dict) -> dict:
     return dict(info.get("controller_config", {"velocity_scale": 1.0}))
 
 
+def trained_settings(info: dict) -> dict:
+    """:func:`policy_node.evaluation.evaluate`'s keyword arguments for a policy as it was trained (its
+    policy.json or train.json): control rate, safety layer, box orientation in the observation, controller
+    settings, robot."""
+    spec = info["observation_spec"]
+    return {"control_hz": int(info["control_hz"]), "safety": bool(info.get("safety_layer", False)),
+            "box_orientation": spec["name"] == "push_pose", "controller_config": controller_config(info),
+            "robot_model": spec.get("robot_model", "panda")}
+
+
 def check_policy(info: dict, task: str, action_space: str, observation_spec: str,
                  robot_model: str = "panda") -> None:
     """Raise ValueError when a policy does not fit what the caller will feed and expect."""
