@@ -12,13 +12,7 @@ import json
 import sys
 from pathlib import Path
 
-
-def wilson(successes: int, n: int) -> tuple[float, float]:
-    """95 % Wilson score interval of ``successes`` of ``n``, in %."""
-    from scipy.stats import binomtest
-
-    ci = binomtest(successes, n).proportion_ci(confidence_level=0.95, method="wilson")
-    return 100.0 * float(ci.low), 100.0 * float(ci.high)
+from panda_common.statistics import wilson_interval
 
 
 def compare(task: str, studies: list[tuple[str, Path]]) -> tuple[str, list[dict]]:
@@ -44,7 +38,7 @@ def compare(task: str, studies: list[tuple[str, Path]]) -> tuple[str, list[dict]
                 continue
             n = int(r["episodes"])
             k = round(r["sr_gap"] * n / 100.0)
-            lo, hi = wilson(k, n)
+            lo, hi = wilson_interval(k, n)
             cells += [f"{r['sr_gap']:.0f} [{lo:.0f}, {hi:.0f}] ({n})", f"{r['acc_gap_cm']:.1f}"]
             row["studies"][label] = {"episodes": n, "successes": k, "sr": r["sr_gap"], "sr_ci95": [lo, hi],
                                      "acc_cm": r["acc_gap_cm"], "ecv_pct": r["ecv_pct"], "ote_rad": r["ote_rad"]}

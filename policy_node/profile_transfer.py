@@ -43,16 +43,14 @@ def evaluate_condition(task: str, space: str, condition: str, push_episodes: int
     from stable_baselines3 import PPO
 
     from policy_node.evaluation import evaluate
-    from policy_node.policy_store import POLICY_ROOT, controller_config, read_policy_info
+    from policy_node.policy_store import POLICY_ROOT, read_policy_info, trained_settings
 
     model_path = POLICY_ROOT / task / space / "model.zip"
     info = read_policy_info(model_path)
     profile, delay = parse_condition(condition)
     model = PPO.load(model_path, device="cpu")
-    summary = evaluate(model, task, space, profile=profile, control_hz=info["control_hz"],
-                       push_episodes=push_episodes, safety=bool(info.get("safety_layer", False)),
-                       box_orientation=info["observation_spec"]["name"] == "push_pose",
-                       controller_config=controller_config(info), progress=progress, action_delay=delay)
+    summary = evaluate(model, task, space, profile=profile, push_episodes=push_episodes, progress=progress,
+                       action_delay=delay, **trained_settings(info))
     summary["condition"] = condition
     summary["policy"] = str(model_path.relative_to(POLICY_ROOT))
     return summary
@@ -60,12 +58,10 @@ def evaluate_condition(task: str, space: str, condition: str, push_episodes: int
 
 def success_interval(summary: dict) -> tuple[float, float]:
     """The 95 % Wilson score interval of a summary's success rate, in %."""
-    from scipy.stats import binomtest
+    from panda_common.statistics import wilson_interval
 
     n = int(summary["episodes"])
-    k = round(summary["success_rate"] * n / 100.0)
-    ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
-    return 100.0 * float(ci.low), 100.0 * float(ci.high)
+    return wilson_interval(round(summary["success_rate"] * n / 100.0), n)
 
 
 def table(out: Path, task: str) -> tuple[str, list[dict]]:

@@ -4,7 +4,8 @@ import json
 import pytest
 
 from panda_bringup.study import SpaceResult, write_reports
-from panda_bringup.study_compare import compare, main, wilson
+from panda_bringup.study_compare import compare, main
+from panda_common.statistics import wilson_interval as wilson
 
 pytestmark = pytest.mark.unit
 
