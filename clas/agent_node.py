@@ -44,7 +44,6 @@ def _make_node():
     from msg_defs.msg import PolicyAction
     from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
-    from rclpy.qos import QoSProfile
     from sensor_msgs.msg import JointState
 
     from clas.agent import CONTROL_HZ, AgentError, ClasAgent
@@ -79,11 +78,9 @@ def _make_node():
             # A history deep enough for the bridge's resends: while the sim waits at a policy step it republishes
             # that step's state every lockstep_resend_timeout (10 ms), and with the sensor profile's 5 a take
             # thread held off for 40 ms on a loaded host found only copies of it, the state 1 ms before evicted.
-            joint_qos = topics.qos_for(topics.JOINT_STATES)
-            joint_qos = QoSProfile(history=joint_qos.history, depth=JOINT_STATE_HISTORY,
-                                   reliability=joint_qos.reliability, durability=joint_qos.durability)
             self._joint_states = TakeThread(
-                RawTake(self, JointState, self.joint_topic.name, joint_qos),
+                RawTake(self, JointState, self.joint_topic.name,
+                        topics.qos_for(topics.JOINT_STATES, depth=JOINT_STATE_HISTORY)),
                 raw_cdr.JointStateDecoder().decode, self.on_joint_state,
                 lambda error: self._drop("joint state", str(error)), self.lock, "joint_states", drain=True)
             # The first forward pass of a torch module (and the first FK) costs far more than the next ones:

@@ -136,5 +136,12 @@ def qos_profile(kind: str):  # -> rclpy.qos.QoSProfile
     raise ValueError(f"unknown QoS kind {kind!r}")
 
 
-def qos_for(topic: Topic):
-    return qos_profile(topic.qos)
+def qos_for(topic: Topic, depth: int | None = None):
+    """The topic's QoS profile; ``depth``: a subscriber's own keep-last history instead of the kind's (the
+    reliability and durability, which decide matching, stay the topic's)."""
+    qos = qos_profile(topic.qos)
+    if depth is None:
+        return qos
+    from rclpy.qos import QoSProfile
+    return QoSProfile(history=qos.history, depth=int(depth), reliability=qos.reliability,
+                      durability=qos.durability)
