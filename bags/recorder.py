@@ -25,10 +25,10 @@ last flush_period is lost and bags.reader repairs the rest on first read
 
 def main(args: list[str] | None = None) -> int:
     # The bag is finished (its metadata written) however the recorder ends.
-    # A deep shared-memory port (panda_common/config/fastdds_profiles.xml): a briefly starved
-    # recorder would otherwise lose every topic's messages at once.
+    # A deep shared-memory port that the writers do not declare dead while the recorder is starved
+    # (panda_common/config/fastdds_recorder.xml): it would otherwise lose every topic at once.
     return run_node("bag_recorder", USAGE, args, lambda: _node_class()(), config_errors=(ValueError, OSError),
-                    on_exit=lambda node: node.finish(), deep_shm_port=True)
+                    on_exit=lambda node: node.finish(), transports="recorder")
 
 
 def _node_class():

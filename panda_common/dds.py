@@ -1,11 +1,11 @@
 """DDS transport settings the graph applies to a process before its rclpy participant exists: the
-recorder's deeper shared-memory port, UDP alone for a node that replaces a killed one, and the
-removal of the shared-memory files dead processes left.
+nodes' larger shared-memory segment and the recorder's deeper port, UDP alone for a node that
+replaces a killed one, and the removal of the shared-memory files dead processes left.
 
 Fast DDS reads its XML profile from ``FASTRTPS_DEFAULT_PROFILES_FILE`` when the participant is
-made; ``config/fastdds_profiles.xml`` says why the recorder's differ from Fast DDS's defaults (a
-deeper shared-memory port: a briefly starved reader loses nothing). A profile the user chose,
-or another RMW, is left alone. The other nodes keep Fast DDS's defaults.
+made; ``config/fastdds_node.xml`` and ``config/fastdds_recorder.xml`` say why they differ from Fast
+DDS's defaults (together: a reader starved for up to ~3 s loses nothing). A profile or builtin
+transport the user chose, or another RMW, is left alone.
 """
 from __future__ import annotations
 
@@ -16,15 +16,21 @@ from panda_common.paths import data_path
 PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
 
 
-def use_recorder_transports(environ: dict | None = None) -> str | None:
-    """Point Fast DDS at the recorder's profile in ``environ`` (default: this process's) unless the
-    user set a profile or another RMW; the profile's path, or None if left alone."""
+PROFILES = {"node": "fastdds_node.xml", "recorder": "fastdds_recorder.xml"}
+
+
+def use_transports(role: str = "node", environ: dict | None = None) -> str | None:
+    """Point Fast DDS at the profile of ``role`` ("node": the graph's nodes, "recorder": bag_recorder)
+    in ``environ`` (default: this process's) unless the user set a profile, a builtin transport or
+    another RMW; the profile's path, or None if left alone."""
+    if role not in PROFILES:
+        raise ValueError(f"unknown transport role {role!r}; one of {sorted(PROFILES)}")
     env = os.environ if environ is None else environ
     if any(env.get(v) for v in (*PROFILE_VARIABLES, "FASTDDS_BUILTIN_TRANSPORTS")):
         return None
     if env.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp") != "rmw_fastrtps_cpp":
         return None
-    profile = data_path("panda_common", "config", "fastdds_profiles.xml")
+    profile = data_path("panda_common", "config", PROFILES[role])
     if not profile.is_file():
         return None
     env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)

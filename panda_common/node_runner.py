@@ -23,7 +23,7 @@ import sys
 import threading
 from collections.abc import Callable
 
-from panda_common.dds import use_recorder_transports
+from panda_common.dds import use_transports
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 TEARDOWN_DUMP_S = 3.0
@@ -53,7 +53,7 @@ def run_node(name: str, usage: str, argv: list[str] | None, make_node: Callable[
              on_start: Callable[[object], None] | None = None,
              body: Callable[[object, threading.Event], None] | None = None,
              exit_process: bool = True, switch_interval: float | None = None,
-             deep_shm_port: bool = False) -> int:
+             transports: str = "node") -> int:
     """Run one node until shutdown; returns the exit code.
 
     ``make_node``: builds the rclpy node (after ``rclpy.init``). ``executor_for(node)``: the
@@ -66,7 +66,8 @@ def run_node(name: str, usage: str, argv: list[str] | None, make_node: Callable[
     ``stop`` is set; no executor is made. ``exit_process``: end the process with the exit code once
     the node is torn down (the default for a node executable); False returns the code instead.
     ``switch_interval``: the process's GIL switch interval (s; see ``panda_common.hot_path``).
-    ``deep_shm_port``: load the recorder's Fast DDS profile (:mod:`panda_common.dds`).
+    ``transports``: the Fast DDS profile to load ("node", or "recorder" for bag_recorder's deeper port;
+    :mod:`panda_common.dds`).
     """
     args = list(sys.argv[1:] if argv is None else argv)
     own = args[:args.index("--ros-args")] if "--ros-args" in args else args
@@ -84,8 +85,7 @@ def run_node(name: str, usage: str, argv: list[str] | None, make_node: Callable[
 
     if switch_interval is not None:
         sys.setswitchinterval(switch_interval)
-    if deep_shm_port:
-        use_recorder_transports()
+    use_transports(transports)
     rclpy.init(args=[name, *args], signal_handler_options=SignalHandlerOptions.NO)
     stop = stop_on_signals()
     node = None

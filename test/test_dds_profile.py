@@ -1,5 +1,6 @@
-"""The recorder's Fast DDS profile (applied unless the user chose one or another RMW, and loadable), UDP alone for
-a node that replaces a killed one, and the removal of what killed processes left in /dev/shm."""
+"""The nodes' and the recorder's Fast DDS profiles (applied unless the user chose one or another RMW, loadable, and
+together keeping every message of a recorder starved for seconds), UDP alone for a node that replaces a killed one,
+and the removal of what killed processes left in /dev/shm."""
 from __future__ import annotations
 
 import os
@@ -8,26 +9,30 @@ import sys
 
 import pytest
 
-from panda_common.dds import restarted_after_kill_transports, use_recorder_transports
+from panda_common.dds import restarted_after_kill_transports, use_transports
 
 
 @pytest.mark.unit
 def test_the_profile_is_set_only_where_nothing_else_was_chosen():
-    env: dict = {}
-    path = use_recorder_transports(env)
-    assert path and env["FASTRTPS_DEFAULT_PROFILES_FILE"] == path and path.endswith("fastdds_profiles.xml")
-    mine = {"FASTDDS_DEFAULT_PROFILES_FILE": "/etc/my_profile.xml"}
-    assert use_recorder_transports(mine) is None and "FASTRTPS_DEFAULT_PROFILES_FILE" not in mine
-    other = {"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"}
-    assert use_recorder_transports(other) is None and "FASTRTPS_DEFAULT_PROFILES_FILE" not in other
+    for role in ("node", "recorder"):
+        env: dict = {}
+        path = use_transports(role, env)
+        assert path and env["FASTRTPS_DEFAULT_PROFILES_FILE"] == path and path.endswith(f"fastdds_{role}.xml")
+        mine = {"FASTDDS_DEFAULT_PROFILES_FILE": "/etc/my_profile.xml"}
+        assert use_transports(role, mine) is None and "FASTRTPS_DEFAULT_PROFILES_FILE" not in mine
+        other = {"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"}
+        assert use_transports(role, other) is None and "FASTRTPS_DEFAULT_PROFILES_FILE" not in other
+    with pytest.raises(ValueError, match="unknown transport role"):
+        use_transports("sensor", {})
 
 
 @pytest.mark.unit
 def test_a_node_replacing_a_killed_one_gets_udp_only_unless_something_else_was_chosen():
     env: dict = {}
     assert restarted_after_kill_transports(env) and env == {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
-    # Then the recorder's shared-memory profile is not applied over it.
-    assert use_recorder_transports(env) is None and "FASTRTPS_DEFAULT_PROFILES_FILE" not in env
+    # Then neither shared-memory profile is applied over it.
+    for role in ("node", "recorder"):
+        assert use_transports(role, env) is None and "FASTRTPS_DEFAULT_PROFILES_FILE" not in env
     for chosen in ({"FASTDDS_BUILTIN_TRANSPORTS": "SHM"}, {"FASTRTPS_DEFAULT_PROFILES_FILE": "/etc/p.xml"},
                    {"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"}):
         env = dict(chosen)
@@ -36,15 +41,15 @@ def test_a_node_replacing_a_killed_one_gets_udp_only_unless_something_else_was_c
 
 @pytest.mark.component
 def test_fast_dds_loads_it():
-    """A participant made with the profile has the profile's shared-memory segment (4 MiB, against
-    Fast DDS's default of 512 KiB; the segment is a file in /dev/shm named by the participant's
-    GUID), and Fast DDS prints no XML error."""
+    """A participant made with a profile has the profile's shared-memory segment (the recorder's 4 MiB, a
+    node's 16 MiB, against Fast DDS's default of 512 KiB; the segment is a file in /dev/shm named by the
+    participant's GUID), and Fast DDS prints no XML error."""
     code = """
 import os, sys, rclpy
 from rclpy.node import Node
-from panda_common.dds import restarted_after_kill_transports, use_recorder_transports
-if sys.argv[1] == "graph":
-    use_recorder_transports()
+from panda_common.dds import use_transports
+if sys.argv[1] != "default":
+    use_transports(sys.argv[1])
 before = set(os.listdir("/dev/shm"))
 rclpy.init()
 node = Node("dds_profile_probe")
@@ -55,13 +60,13 @@ new = [f for f in set(os.listdir("/dev/shm")) - before if f.startswith("fastrtps
 print(max((os.path.getsize("/dev/shm/" + f) for f in new), default=0))
 """
     sizes = {}
-    for kind, domain in (("default", "93"), ("graph", "94")):
+    for kind, domain in (("default", "93"), ("recorder", "94"), ("node", "95")):
         env = {k: v for k, v in os.environ.items() if "PROFILES_FILE" not in k}
         env["ROS_DOMAIN_ID"] = domain
         out = subprocess.run([sys.executable, "-c", code, kind], capture_output=True, text=True, timeout=60, env=env)
         assert out.returncode == 0 and "XMLPARSER" not in out.stderr + out.stdout, out.stderr
         sizes[kind] = int(out.stdout.strip().splitlines()[-1])
-    assert 0 < sizes["default"] < 1 << 20 and sizes["graph"] >= 4 << 20, sizes
+    assert 0 < sizes["default"] < 1 << 20 and sizes["recorder"] >= 4 << 20 and sizes["node"] >= 16 << 20, sizes
 
 
 @pytest.mark.component
@@ -93,3 +98,113 @@ def test_stale_shared_memory_of_a_killed_process_is_removed_and_a_live_ones_kept
             if proc.poll() is None:
                 proc.kill()
                 proc.wait(timeout=10)
+
+
+# Publishes what the sim bridge publishes at 1 kHz (joint states, /clock, two ground-truth poses) and a 30 Hz
+# 128x128 camera image, numbered, with the nodes' transports ("node") or Fast DDS's defaults ("default").
+STREAMS = r'''
+import os, sys, time
+import rclpy
+from rclpy.node import Node
+from geometry_msgs.msg import PoseStamped
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Image, JointState
+from panda_common import topics
+from panda_common.dds import use_transports
+transports, count, progress = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+if transports != "default":
+    use_transports(transports)
+rclpy.init()
+n = Node("dds_streams")
+streams = (topics.JOINT_STATES, topics.CLOCK_TOPIC, topics.GT_EE_POSE, topics.GT_OBJECT_POSE, topics.CAMERA_IMAGE)
+types = (JointState, Clock, PoseStamped, PoseStamped, Image)
+pubs = [n.create_publisher(t, s.name, topics.qos_for(s)) for t, s in zip(types, streams)]
+deadline = time.monotonic() + 30
+while time.monotonic() < deadline and min(p.get_subscription_count() for p in pubs) == 0:
+    time.sleep(0.02)
+time.sleep(0.5)
+js, clock, pose, image = JointState(), Clock(), PoseStamped(), Image()
+js.name = [f"panda_joint{k + 1}" for k in range(7)]
+js.position, js.velocity, js.effort = [0.0] * 7, [0.0] * 7, [0.0] * 7
+pose.header.frame_id = image.header.frame_id = "world"
+image.height = image.width = 128; image.encoding = "rgb8"; image.step = 3 * 128; image.data = bytes(3 * 128 * 128)
+t0 = time.monotonic()
+for i in range(count):
+    wait = t0 + i * 1e-3 - time.monotonic()
+    if wait > 0:
+        time.sleep(wait)
+    js.header.stamp.sec, js.header.stamp.nanosec = divmod(i * 1_000_000, 10**9)
+    js.position[0] = float(i)
+    clock.clock = pose.header.stamp = js.header.stamp
+    pubs[0].publish(js); pubs[1].publish(clock); pubs[2].publish(pose); pubs[3].publish(pose)
+    if i % 33 == 0:
+        image.header.stamp = js.header.stamp
+        pubs[4].publish(image)
+    if i % 50 == 0:
+        with open(progress + ".tmp", "w") as f:
+            f.write(str(i + 1))
+        os.replace(progress + ".tmp", progress)
+with open(progress + ".tmp", "w") as f:
+    f.write(str(count))
+os.replace(progress + ".tmp", progress)
+time.sleep(1.0)
+'''
+
+
+@pytest.mark.component
+@pytest.mark.parametrize("transports", ["node", "default"])
+def test_a_recorder_stopped_for_seconds_loses_nothing_the_nodes_publish(install_dir, tmp_path, transports):
+    """bag_recorder is SIGSTOPped for at least 2.5 s while a node publishes ~4 kHz of small messages and a
+    30 Hz image; with the nodes' transports the bag holds every message. With Fast DDS's defaults the same
+    stall loses most of itself (the writer's 512 KiB segment recycles what the recorder has not taken):
+    the case the profiles exist for, and the proof that the stall is long enough to matter."""
+    import signal
+    import time
+
+    import numpy as np
+
+    from bags.reader import BagReader
+    from ros_processes import executable, process, wait_until
+
+    count, during_stall = 6000, 2000
+    bag, progress = tmp_path / "bag", tmp_path / "progress"
+
+    def published() -> int:
+        try:
+            return int(progress.read_text())
+        except (FileNotFoundError, ValueError):
+            return 0
+
+    names = "[/joint_states,/clock,/sim/ground_truth/ee_pose,/sim/ground_truth/object_pose,/camera/image_raw]"
+    recorder = [executable("bag_recorder"), "--ros-args", "-p", f"output:={bag}", "-p", f"topics:={names}"]
+    with process(recorder, tmp_path / "recorder.log") as rec:
+        with process([sys.executable, "-c", STREAMS, transports, str(count), str(progress)],
+                     tmp_path / "publisher.log") as pub:
+            assert wait_until(lambda: published() >= 1000, 60), (tmp_path / "publisher.log").read_text()
+            os.kill(rec.pid, signal.SIGSTOP)
+            try:
+                stopped_at, since = published(), time.monotonic()
+                # At least 2.5 s, and at least `during_stall` steps published meanwhile (a loaded host's
+                # publisher runs late); under 8 s, well inside the recorder's 10 s healthy-check timeout.
+                while time.monotonic() - since < 8.0 and (
+                        time.monotonic() - since < 2.5 or published() - stopped_at < during_stall):
+                    time.sleep(0.05)
+                stalled_for = published() - stopped_at
+            finally:
+                os.kill(rec.pid, signal.SIGCONT)
+            assert stalled_for >= during_stall, f"the publisher ran only {stalled_for} steps during the stall"
+            assert wait_until(lambda: pub.poll() is not None, 60), "publisher did not finish"
+            assert pub.returncode == 0, (tmp_path / "publisher.log").read_text()
+        rec.send_signal(signal.SIGINT)
+        assert rec.wait(timeout=30) == 0, (tmp_path / "recorder.log").read_text()
+    with BagReader(bag, repair=False) as reader:
+        got = reader.topics
+        js = np.sort(reader.joint_states().q[:, 0])
+    images = -(-count // 33)
+    if transports == "node":
+        np.testing.assert_array_equal(js, np.arange(count))
+        assert {t: n for t, (_, n) in got.items()} == {
+            "/joint_states": count, "/clock": count, "/sim/ground_truth/ee_pose": count,
+            "/sim/ground_truth/object_pose": count, "/camera/image_raw": images}, got
+    else:
+        assert len(js) < count - during_stall // 2, f"the defaults kept {len(js)} of {count} joint states"
