@@ -48,6 +48,7 @@ def run_seed(seed: int, out: Path, extra: list[str]) -> dict:
 
 def read_run(out: Path) -> dict:
     """The row of one seed's folder: its summary and what its bag shows."""
+    from bags.completeness import stamp_gaps
     from bags.reader import BagReader
 
     run = json.loads((out / "repeat_run.json").read_text()) if (out / "repeat_run.json").is_file() else {}
@@ -63,13 +64,14 @@ def read_run(out: Path) -> dict:
            "ecv_pct": s["ecv_pct"], "real_time_factor": s["timing"].get("real_time_factor")}
     with BagReader(s["bag"]) as reader:
         episode = reader.episodes()[-1]
-    stamps = np.unique(episode.joint_states.t)
+    stamps, gap = stamp_gaps(episode.joint_states.t)
     row["joint_states"] = int(len(stamps))
-    row["joint_state_max_gap_ms"] = float(np.diff(stamps).max() * 1e3) if len(stamps) > 1 else None
+    row["joint_state_max_gap_ms"] = None if gap is None else gap * 1e3
     frames = _camera_stamps(Path(s["bag"]), stamps[0], stamps[-1]) if len(stamps) else None
     if frames is not None:
+        frames, frame_gap = stamp_gaps(frames)
         row["camera_frames"] = int(len(frames))
-        row["camera_max_gap_ms"] = float(np.diff(frames).max() * 1e3) if len(frames) > 1 else None
+        row["camera_max_gap_ms"] = None if frame_gap is None else frame_gap * 1e3
     box = episode.box
     if box is not None and len(box) > 1:
         t, keep = np.unique(box.t, return_index=True)
