@@ -85,7 +85,7 @@ def test_jp_maps_zero_to_the_neutral_posture_and_the_ends_to_the_limits():
     np.testing.assert_allclose(cv.scale(np.zeros(3)), 0.5 * (cv.low + cv.high))
 
 
-def test_jp_reaches_the_scaled_position_and_differentiates_the_target(sim):
+def test_jp_reaches_the_scaled_position_and_differentiates_the_target_within_the_velocity_limit(sim):
     ctrl = start(sim, "JP")
     goal = panda_limits.Q_NEUTRAL + np.array([0.2, -0.1, 0.15, 0.2, -0.2, 0.1, 0.3])
     # a = 0 is Q_NEUTRAL; +-1 the limits, linearly on each side.
@@ -96,9 +96,29 @@ def test_jp_reaches_the_scaled_position_and_differentiates_the_target(sim):
     ctrl.set_action(a, sim.q, sim.qd)
     q_d, qd_d = ctrl.raw_targets
     np.testing.assert_allclose(q_d, goal, atol=1e-12)
-    np.testing.assert_allclose(qd_d, (goal - q_before) / POLICY_DT, atol=1e-9)
+    difference = (goal - q_before) / POLICY_DT
+    assert np.any(np.abs(difference) > panda_limits.QD_MAX)  # this jump is faster than the arm can go
+    np.testing.assert_allclose(qd_d, np.clip(difference, -panda_limits.QD_MAX, panda_limits.QD_MAX), atol=1e-9)
     run(sim, ctrl, a, 90)
     np.testing.assert_allclose(sim.q, goal, atol=0.01)
+    # A small step is differentiated as it is.
+    a_small = a + 0.002
+    q_d_before = ctrl.raw_targets[0]
+    ctrl.set_action(a_small, sim.q, sim.qd)
+    q_d, qd_d = ctrl.raw_targets
+    assert np.all(np.abs(qd_d) < panda_limits.QD_MAX)
+    np.testing.assert_allclose(qd_d, (q_d - q_d_before) / POLICY_DT, atol=1e-9)
+
+
+def test_oi_jp_differentiates_its_target_unclipped(sim):
+    # The delta spaces keep the thesis's plain difference (their shipped policies learned with it).
+    ctrl = start(sim, "OI_JP")
+    q_d_before = ctrl.raw_targets[0]
+    lagging = sim.q - 0.2  # the arm measured 0.2 rad behind its last target: OI starts from the measurement
+    ctrl.set_action(np.zeros(7), lagging, sim.qd)
+    q_d, qd_d = ctrl.raw_targets
+    np.testing.assert_allclose(qd_d, (q_d - q_d_before) / POLICY_DT, atol=1e-9)
+    assert np.any(np.abs(qd_d) > panda_limits.QD_MAX)
 
 
 def test_jv_constant_action_reaches_the_scaled_velocity(sim):
