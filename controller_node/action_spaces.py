@@ -48,7 +48,7 @@ space approximate the space one derivative higher (thesis section 6.1.3).
 Every space but JT ends in the joint impedance law tau = K (q_d - q) + D (qd_d - qd):
 
 * JP: q_d = v_d; qd_d = (q_d - q_d,prev) / dt over the policy step (first-order differentiation),
-  clipped to +-QD_MAX (abs JP only; the delta spaces' targets move by c dt a step).
+  clipped to +-QD_MAX (abs JP only; the delta JP spaces keep the plain difference).
 * JV: qd_d = v_d; q_d integrates qd_d at every control tick from the previous target.
 * CV: every tick qd_d = IK(xd_d, q) (:mod:`controller_node.cartesian`: 6-D Jacobian with the
   orientation of the episode start held, null-space pull to Q_NEUTRAL), then as JV.
@@ -263,7 +263,8 @@ class ActionSpaceController:
                 # absolute targets jump by radians between steps, and the difference, fed forward for the
                 # whole step, drove the arm at 10-40 rad/s (bench_jp_tracking) and JP learned to stand
                 # off; the robot cannot follow faster than its velocity limit anyway. The delta spaces'
-                # targets move by c dt a step (c = qd_max) and their policies learned unclipped: left alone.
+                # targets move by at most c dt (c = qd_max) from q or q_d, and their shipped policies learned
+                # with the plain difference: left alone.
                 self._qd_d = clip(self._qd_d, -self.limits.qd_max, self.limits.qd_max)
             self._q_d = v_d.copy()
         elif base == "JV":
