@@ -60,7 +60,9 @@ def test_jp_velocity_violation_and_position_nte():
     a = np.where(goal >= n, (goal - n) / (panda_limits.Q_MAX - n), (goal - n) / (n - panda_limits.Q_MIN))
     ctrl.set_action(a, Q0, ZERO)
     m = ctrl.step_metrics()
-    assert m.ecv and m.velocity_violation and m.acceleration_violation and m.jerk_violation
+    # JP's velocity target is clipped to the limit (controller_node.action_spaces), so the jump shows as an
+    # acceleration and jerk violation, not a velocity one.
+    assert m.ecv and not m.velocity_violation and m.acceleration_violation and m.jerk_violation
     assert np.isnan(m.nte)  # no completed step yet
     reached = Q0.copy()
     reached[2] += 0.04

@@ -168,6 +168,13 @@ def test_a_recorder_stopped_for_seconds_loses_nothing_the_nodes_publish(install_
 
     count, during_stall = 6000, 2000
     bag, progress = tmp_path / "bag", tmp_path / "progress"
+    # A domain none of whose shared-memory ports exists yet: Fast DDS reuses a port file an earlier process
+    # left (its capacity and healthy-check timeout are its creator's, not the recorder's profile's), which
+    # made this test lose 2380 messages once in a full run on a host with 49 such files.
+    taken = {int(name[len("fastrtps_port"):]) for name in os.listdir("/dev/shm")
+             if name.startswith("fastrtps_port") and name[len("fastrtps_port"):].isdigit()}
+    domain = next(d for d in range(1, 233) if not any(7400 + 250 * d <= p < 7650 + 250 * d for p in taken))
+    env = {"ROS_DOMAIN_ID": str(domain)}
 
     def published() -> int:
         try:
@@ -177,9 +184,9 @@ def test_a_recorder_stopped_for_seconds_loses_nothing_the_nodes_publish(install_
 
     names = "[/joint_states,/clock,/sim/ground_truth/ee_pose,/sim/ground_truth/object_pose,/camera/image_raw]"
     recorder = [executable("bag_recorder"), "--ros-args", "-p", f"output:={bag}", "-p", f"topics:={names}"]
-    with process(recorder, tmp_path / "recorder.log") as rec:
+    with process(recorder, tmp_path / "recorder.log", env) as rec:
         with process([sys.executable, "-c", STREAMS, transports, str(count), str(progress)],
-                     tmp_path / "publisher.log") as pub:
+                     tmp_path / "publisher.log", env) as pub:
             assert wait_until(lambda: published() >= 1000, 60), (tmp_path / "publisher.log").read_text()
             os.kill(rec.pid, signal.SIGSTOP)
             try:
