@@ -44,6 +44,24 @@ def python_script(code: str) -> list[str]:
     return [sys.executable, "-c", code]
 
 
+# The script side of a publisher's progress file, for the scripts tests run with python -c (they import os):
+# report_progress(path, n) replaces the file atomically; the test reads it with read_progress.
+REPORT_PROGRESS = """
+def report_progress(path, n):
+    with open(path + ".tmp", "w") as f:
+        f.write(str(n))
+    os.replace(path + ".tmp", path)
+"""
+
+
+def read_progress(path: Path) -> int:
+    """The count a script last reported with report_progress (0 before its first report)."""
+    try:
+        return int(Path(path).read_text())
+    except (FileNotFoundError, ValueError):
+        return 0
+
+
 def wait_until(predicate, timeout: float, period: float = 0.01) -> bool:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:

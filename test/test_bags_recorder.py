@@ -9,7 +9,7 @@ import pytest
 
 from bags.reader import BagReader, TruncatedBagError
 from bags.recorder_config import RecorderConfig
-from ros_processes import executable, process, python_script, wait_until
+from ros_processes import REPORT_PROGRESS, executable, process, python_script, read_progress, wait_until
 
 # A level per test: the config test below needs no node.
 
@@ -28,6 +28,7 @@ from msg_defs.msg import ControllerState, PolicyAction
 sys.path.insert(0, {root!r})
 from panda_common import topics
 rate, count, progress, chatter = {rate}, {count}, {progress!r}, {chatter}
+{report_progress}
 rclpy.init()
 n = Node("bag_test_publisher")
 pubs = [n.create_publisher(JointState, topics.JOINT_STATES.name, topics.qos_for(topics.JOINT_STATES)),
@@ -57,12 +58,8 @@ for i in range(count):
     if chatter:
         s.data = str(i); pubs[3].publish(s)
     if i % 25 == 0:
-        with open(progress + ".tmp", "w") as f:
-            f.write(str(i + 1))
-        os.replace(progress + ".tmp", progress)
-with open(progress + ".tmp", "w") as f:
-    f.write(str(count))
-os.replace(progress + ".tmp", progress)
+        report_progress(progress, i + 1)
+report_progress(progress, count)
 time.sleep(1.0)
 '''
 
@@ -72,15 +69,9 @@ GRAPH_TOPICS = "[/joint_states,/controller/state,/policy/action]"
 def _publisher(tmp_path, count: int, chatter: bool = False):
     from ros_processes import ROOT
     progress = tmp_path / "progress"
-    code = PUBLISHER.format(root=str(ROOT), rate=RATE, count=count, progress=str(progress), chatter=chatter)
+    code = PUBLISHER.format(root=str(ROOT), rate=RATE, count=count, progress=str(progress), chatter=chatter,
+                           report_progress=REPORT_PROGRESS)
     return progress, python_script(code)
-
-
-def _published(progress) -> int:
-    try:
-        return int(progress.read_text())
-    except (FileNotFoundError, ValueError):
-        return 0
 
 
 def _recorder_args(bag, storage: str, topics: str) -> list[str]:
@@ -128,9 +119,9 @@ def test_killed_recording_still_reads_up_to_the_last_second(install_dir, tmp_pat
     progress, pub_args = _publisher(tmp_path, 4000)
     with process(_recorder_args(bag, storage, GRAPH_TOPICS), tmp_path / "recorder.log") as rec:
         with process(pub_args, tmp_path / "publisher.log"):
-            assert wait_until(lambda: _published(progress) >= 1500, 60), "publisher did not start"
+            assert wait_until(lambda: read_progress(progress) >= 1500, 60), "publisher did not start"
             rec.send_signal(signal.SIGKILL)
-            killed_at = _published(progress)
+            killed_at = read_progress(progress)
             rec.wait(timeout=10)
     with pytest.raises(TruncatedBagError, match="not closed"):
         BagReader(bag, repair=False)

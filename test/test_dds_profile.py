@@ -10,6 +10,7 @@ import sys
 import pytest
 
 from panda_common.dds import restarted_after_kill_transports, use_transports
+from ros_processes import REPORT_PROGRESS
 
 
 @pytest.mark.unit
@@ -112,6 +113,7 @@ from sensor_msgs.msg import Image, JointState
 from panda_common import topics
 from panda_common.dds import use_transports
 transports, count, progress = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+''' + REPORT_PROGRESS + r'''
 if transports != "default":
     use_transports(transports)
 rclpy.init()
@@ -141,12 +143,8 @@ for i in range(count):
         image.header.stamp = js.header.stamp
         pubs[4].publish(image)
     if i % 50 == 0:
-        with open(progress + ".tmp", "w") as f:
-            f.write(str(i + 1))
-        os.replace(progress + ".tmp", progress)
-with open(progress + ".tmp", "w") as f:
-    f.write(str(count))
-os.replace(progress + ".tmp", progress)
+        report_progress(progress, i + 1)
+report_progress(progress, count)
 time.sleep(1.0)
 '''
 
@@ -164,7 +162,7 @@ def test_a_recorder_stopped_for_seconds_loses_nothing_the_nodes_publish(install_
     import numpy as np
 
     from bags.reader import BagReader
-    from ros_processes import executable, process, wait_until
+    from ros_processes import executable, process, read_progress, wait_until
 
     count, during_stall = 6000, 2000
     bag, progress = tmp_path / "bag", tmp_path / "progress"
@@ -177,10 +175,7 @@ def test_a_recorder_stopped_for_seconds_loses_nothing_the_nodes_publish(install_
     env = {"ROS_DOMAIN_ID": str(domain)}
 
     def published() -> int:
-        try:
-            return int(progress.read_text())
-        except (FileNotFoundError, ValueError):
-            return 0
+        return read_progress(progress)
 
     names = "[/joint_states,/clock,/sim/ground_truth/ee_pose,/sim/ground_truth/object_pose,/camera/image_raw]"
     recorder = [executable("bag_recorder"), "--ros-args", "-p", f"output:={bag}", "-p", f"topics:={names}"]
