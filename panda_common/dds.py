@@ -10,6 +10,8 @@ transport the user chose, or another RMW, is left alone.
 from __future__ import annotations
 
 import os
+import re
+import time
 
 from panda_common.paths import data_path
 
@@ -59,15 +61,32 @@ def restarted_after_kill_transports(environ: dict) -> bool:
 
 SHM_DIR = "/dev/shm"
 
+# A port file younger than this is left alone: a participant creating it maps it within
+# milliseconds, and one of another graph starting beside this clean may not have yet.
+PORT_MIN_AGE_S = 2.0
 
-def clean_stale_shm(directory: str = SHM_DIR) -> int:
+
+def clean_stale_shm(directory: str = SHM_DIR, min_port_age_s: float = PORT_MIN_AGE_S) -> int:
     """Remove Fast DDS shared-memory files that no live process holds; how many were removed.
 
-    A process killed with SIGKILL leaves its segments and ports behind (``fastrtps_*``), and with
+    Segments: a process killed with SIGKILL leaves its segments behind (``fastrtps_<id>``), and with
     hundreds of them a new graph's participants were seen to find each other seconds late (a
-    test's observer matched the policy's publisher 49–176 actions after it began). Fast DDS keeps
+    test's observer matched the policy's publisher 49-176 actions after it began). Fast DDS keeps
     an exclusive lock on ``<file>_el`` while a participant uses ``<file>``; a file whose lock can
-    be taken belongs to nobody (the check Fast DDS's own ``fastdds shm clean`` makes)."""
+    be taken belongs to nobody (the check Fast DDS's own ``fastdds shm clean`` makes).
+
+    Ports (``fastrtps_port<N>``): a port keeps its reference count in itself and the last process
+    to close it removes it, so one a killed process had open (a writer, most often) stays after
+    every other user exits cleanly and removes its ``_el``/``_sl`` lock file; Fast DDS's zombie test
+    and ``fastdds shm clean``, which look for an unlocked lock file, pass it over. Fast DDS reopens
+    such a port with its creator's capacity and healthy-check timeout, not those of the profile of
+    the process opening it: a recorder on a port left by a default-profile process lost 2456 of
+    6000 messages of a 2.5 s stall (an ad-hoc trial of test_dds_profile's stall test). A port is
+    removed when it is this user's, older than ``min_port_age_s``, no lock on it is held (a live
+    reader holds ``_el`` or ``_sl``) and no process maps it (readers and writers both map a port; ``/proc/<pid>/maps`` names it with
+    its inode). A process whose maps cannot be read is not counted (here: PID 1, the sandbox's
+    init); a writer among those would go on writing into the removed file, which matters only to a
+    reader that takes the same port number while that writer lives."""
     import fcntl
 
     removed = 0
@@ -76,26 +95,77 @@ def clean_stale_shm(directory: str = SHM_DIR) -> int:
     except OSError:
         return 0
     for name in names:
-        if not (name.startswith("fastrtps_") and name.endswith("_el")):
+        if not (name.startswith("fastrtps_") and name.endswith("_el")) or _PORT.match(name):
             continue
-        lock_path = os.path.join(directory, name)
-        try:
-            fd = os.open(lock_path, os.O_RDWR)
-        except OSError:
+        if _lock_held(os.path.join(directory, name), fcntl):
+            continue  # a live participant's
+        base = name[:-len("_el")]
+        removed += _unlink(directory, (base, name, f"sem.{base}_mutex"))
+    mapped = _mapped_inodes(directory)
+    now, me = time.time(), os.getuid()
+    for name in names:
+        if not _PORT.fullmatch(name):
             continue
+        path = os.path.join(directory, name)
         try:
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                fcntl.lockf(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
-                continue  # held: a live participant's
-            base = name[:-len("_el")]
-            for stale in (base, name, f"sem.{base}_mutex"):
-                try:
-                    os.unlink(os.path.join(directory, stale))
-                    removed += 1
-                except FileNotFoundError:
-                    pass
-        finally:
-            os.close(fd)
+            info = os.stat(path)
+        except FileNotFoundError:
+            continue
+        if info.st_uid != me or info.st_ino in mapped or now - info.st_mtime < min_port_age_s:
+            continue
+        locks = [os.path.join(directory, name + suffix) for suffix in ("_el", "_sl")]
+        if any(_lock_held(lock, fcntl) for lock in locks):
+            continue
+        removed += _unlink(directory, (name, f"sem.{name}_mutex", name + "_el", name + "_sl"))
     return removed
+
+
+_PORT = re.compile(r"fastrtps_port\d+")
+
+
+def _lock_held(lock_path: str, fcntl) -> bool:
+    """Whether some process holds a lock on ``lock_path``: False when the file does not exist, True
+    when it cannot be opened (another user's, so not ours to judge)."""
+    try:
+        fd = os.open(lock_path, os.O_RDWR)
+    except FileNotFoundError:
+        return False
+    except OSError:
+        return True
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        fcntl.lockf(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        return True
+    finally:
+        os.close(fd)
+    return False
+
+
+def _mapped_inodes(directory: str) -> set[int]:
+    """Inodes of the files in ``directory`` that a process whose maps can be read has mapped."""
+    prefix = directory.rstrip("/") + "/"
+    inodes: set[int] = set()
+    for entry in os.scandir("/proc"):
+        if not entry.name.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry.name}/maps", encoding="utf-8", errors="replace") as maps:
+                for line in maps:
+                    fields = line.split(None, 5)
+                    if len(fields) == 6 and fields[5].startswith(prefix):
+                        inodes.add(int(fields[4]))
+        except OSError:
+            continue  # exited while we looked, or not ours to read
+    return inodes
+
+
+def _unlink(directory: str, names: tuple[str, ...]) -> int:
+    count = 0
+    for name in names:
+        try:
+            os.unlink(os.path.join(directory, name))
+            count += 1
+        except OSError:
+            pass  # gone already, or another user's
+    return count

@@ -23,7 +23,7 @@ import sys
 import threading
 from collections.abc import Callable
 
-from panda_common.dds import use_transports
+from panda_common.dds import clean_stale_shm, use_transports
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 TEARDOWN_DUMP_S = 3.0
@@ -86,6 +86,12 @@ def run_node(name: str, usage: str, argv: list[str] | None, make_node: Callable[
     if switch_interval is not None:
         sys.setswitchinterval(switch_interval)
     use_transports(transports)
+    if transports == "recorder":
+        # Fast DDS reopens a port file an earlier process left with that process's capacity and
+        # healthy-check timeout, not the recorder profile's (panda_common.dds.clean_stale_shm).
+        removed = clean_stale_shm()
+        if removed:
+            print(f"{name}: removed {removed} shared-memory files no live process holds", file=sys.stderr, flush=True)
     rclpy.init(args=[name, *args], signal_handler_options=SignalHandlerOptions.NO)
     stop = stop_on_signals()
     node = None

@@ -101,6 +101,118 @@ def test_stale_shared_memory_of_a_killed_process_is_removed_and_a_live_ones_kept
                 proc.wait(timeout=10)
 
 
+# A subscriber and a publisher with Fast DDS's defaults; the publisher is SIGKILLed, the subscriber exits cleanly.
+SUBSCRIBER = """
+import rclpy, time
+from rclpy.node import Node
+from std_msgs.msg import String
+rclpy.init()
+node = Node("stale_subscriber")
+node.create_subscription(String, "stale", lambda msg: print("got", flush=True), 10)
+print("up", flush=True)
+end = time.monotonic() + 60
+while time.monotonic() < end and not __import__("os").path.exists(__import__("sys").argv[1]):
+    rclpy.spin_once(node, timeout_sec=0.05)
+node.destroy_node()
+rclpy.shutdown()
+"""
+PUBLISHER = """
+import rclpy, time
+from rclpy.node import Node
+from std_msgs.msg import String
+rclpy.init()
+node = Node("stale_publisher")
+pub = node.create_publisher(String, "stale", 10)
+while True:
+    pub.publish(String(data="x"))
+    time.sleep(0.01)
+"""
+
+
+def leave_stale_ports(domain: int, tmp_path) -> dict[str, tuple[int, int]]:
+    """The shared-memory port files a SIGKILLed writer leaves in ``domain`` once its reader has exited
+    cleanly (the reader removes its lock file; the port's reference count, held in the port, stays
+    above zero): name -> (inode, size)."""
+    import signal
+
+    env = {k: v for k, v in os.environ.items() if "PROFILES_FILE" not in k and k != "FASTDDS_BUILTIN_TRANSPORTS"}
+    env["ROS_DOMAIN_ID"] = str(domain)
+    before = set(os.listdir("/dev/shm"))
+    done = tmp_path / "stale_done"
+    sub = subprocess.Popen([sys.executable, "-c", SUBSCRIBER, str(done)], env=env, stdout=subprocess.PIPE, text=True)
+    pub = None
+    try:
+        assert sub.stdout.readline().strip() == "up"
+        pub = subprocess.Popen([sys.executable, "-c", PUBLISHER], env=env, stdout=subprocess.DEVNULL)
+        assert sub.stdout.readline().strip() == "got", "the stale pair never talked"
+        pub.send_signal(signal.SIGKILL)
+        pub.wait(timeout=10)
+        done.touch()
+        assert sub.wait(timeout=30) == 0
+    finally:
+        for proc in (sub, pub):
+            if proc is not None and proc.poll() is None:
+                proc.kill()
+                proc.wait(timeout=10)
+    ports = {}
+    for name in set(os.listdir("/dev/shm")) - before:
+        if name.startswith("fastrtps_port") and name[len("fastrtps_port"):].isdigit():
+            info = os.stat(f"/dev/shm/{name}")
+            ports[name] = (info.st_ino, info.st_size)
+    return ports
+
+
+def own_ports(pid: int) -> dict[str, int]:
+    """The shared-memory ports process ``pid`` reads (it holds their ``_el``/``_sl`` lock file open): name -> inode."""
+    ports = {}
+    for fd in os.listdir(f"/proc/{pid}/fd"):
+        try:
+            target = os.readlink(f"/proc/{pid}/fd/{fd}")
+        except OSError:
+            continue
+        name = os.path.basename(target)[:-3]
+        if target.startswith("/dev/shm/fastrtps_port") and target[-3:] in ("_el", "_sl") and os.path.exists(f"/dev/shm/{name}"):
+            ports[name] = os.stat(f"/dev/shm/{name}").st_ino
+    return ports
+
+
+def port_free_domain() -> int:
+    """A ROS domain none of whose shared-memory ports exists (ports 7400 + 250 d to 7650 + 250 d)."""
+    taken = {int(name[len("fastrtps_port"):]) for name in os.listdir("/dev/shm")
+             if name.startswith("fastrtps_port") and name[len("fastrtps_port"):].isdigit()}
+    return next(d for d in range(1, 233) if not any(7400 + 250 * d <= p < 7650 + 250 * d for p in taken))
+
+
+@pytest.mark.component
+def test_ports_a_killed_writer_left_are_removed_and_a_live_participants_kept(tmp_path):
+    """The port files that outlive everyone who used them (Fast DDS would reopen them with their creator's
+    capacity and timeout) go; the ports of a live participant, which it maps, stay and it still talks."""
+    import time
+
+    from panda_common.dds import SHM_DIR, clean_stale_shm
+
+    domain = port_free_domain()
+    stale = leave_stale_ports(domain, tmp_path)
+    own = [name for name in stale if 7400 + 250 * domain <= int(name[len("fastrtps_port"):]) < 7650 + 250 * domain]
+    assert own, f"no port of domain {domain} was left: {sorted(stale)}"
+    env = {**os.environ, "ROS_DOMAIN_ID": str(port_free_domain())}  # not `domain`: its stale ports would be reused
+    hold = "import rclpy, time; from rclpy.node import Node; rclpy.init(); n = Node('live'); print('up', flush=True); time.sleep(120)"
+    before = set(os.listdir(SHM_DIR))
+    live = subprocess.Popen([sys.executable, "-c", hold], env=env, stdout=subprocess.PIPE, text=True)
+    try:
+        assert live.stdout.readline().strip() == "up"
+        time.sleep(1.0)
+        live_ports = {f for f in set(os.listdir(SHM_DIR)) - before if f.startswith("fastrtps_port") and f[13:].isdigit()}
+        assert live_ports, "the live participant made no port"
+        clean_stale_shm(min_port_age_s=0.0)
+        assert not [name for name in own if os.path.exists(f"{SHM_DIR}/{name}")]
+        assert all(os.path.exists(f"{SHM_DIR}/{name}") for name in live_ports)
+        assert live.poll() is None
+    finally:
+        live.kill()
+        live.wait(timeout=10)
+
+
 # Publishes what the sim bridge publishes at 1 kHz (joint states, /clock, two ground-truth poses) and a 30 Hz
 # 128x128 camera image, numbered, with the nodes' transports ("node") or Fast DDS's defaults ("default").
 STREAMS = r'''
@@ -162,16 +274,18 @@ def test_a_recorder_stopped_for_seconds_loses_nothing_the_nodes_publish(install_
     import numpy as np
 
     from bags.reader import BagReader
+    from panda_common.dds import PORT_MIN_AGE_S
     from ros_processes import executable, process, read_progress, wait_until
 
     count, during_stall = 6000, 2000
     bag, progress = tmp_path / "bag", tmp_path / "progress"
-    # A domain none of whose shared-memory ports exists yet: Fast DDS reuses a port file an earlier process
-    # left (its capacity and healthy-check timeout are its creator's, not the recorder's profile's), which
-    # made this test lose 2380 messages once in a full run on a host with 49 such files.
-    taken = {int(name[len("fastrtps_port"):]) for name in os.listdir("/dev/shm")
-             if name.startswith("fastrtps_port") and name[len("fastrtps_port"):].isdigit()}
-    domain = next(d for d in range(1, 233) if not any(7400 + 250 * d <= p < 7650 + 250 * d for p in taken))
+    # The recorder's and the publisher's ports already exist, left by a killed default-profile writer: the
+    # recorder must not reuse them (Fast DDS would, with their creator's 512 descriptors and 1 s timeout;
+    # an ad-hoc trial of this stall in such a domain, before bag_recorder cleaned them, lost 2456 of 6000).
+    domain = port_free_domain()
+    stale = leave_stale_ports(domain, tmp_path)
+    assert stale, "no stale port was left to test on"
+    time.sleep(PORT_MIN_AGE_S)  # the clean leaves younger ports alone
     env = {"ROS_DOMAIN_ID": str(domain)}
 
     def published() -> int:
@@ -180,6 +294,11 @@ def test_a_recorder_stopped_for_seconds_loses_nothing_the_nodes_publish(install_
     names = "[/joint_states,/clock,/sim/ground_truth/ee_pose,/sim/ground_truth/object_pose,/camera/image_raw]"
     recorder = [executable("bag_recorder"), "--ros-args", "-p", f"output:={bag}", "-p", f"topics:={names}"]
     with process(recorder, tmp_path / "recorder.log", env) as rec:
+        # The recorder first, so that it takes the port number the stale reader had.
+        assert wait_until(lambda: " to " in (tmp_path / "recorder.log").read_text(), 60), (tmp_path / "recorder.log").read_text()
+        ports = own_ports(rec.pid)
+        assert set(ports) & set(stale), f"the recorder read none of the stale ports' numbers: {sorted(ports)}, {sorted(stale)}"
+        assert not set(ports.values()) & {inode for inode, _ in stale.values()}, "the recorder reads a port a killed process left"
         with process([sys.executable, "-c", STREAMS, transports, str(count), str(progress)],
                      tmp_path / "publisher.log", env) as pub:
             assert wait_until(lambda: published() >= 1000, 60), (tmp_path / "publisher.log").read_text()
