@@ -66,8 +66,10 @@ def test_every_node_stops_cleanly(tmp_path, sig):
             os.killpg(proc.pid, sig)
         deadline = time.monotonic() + STOP_TIMEOUT
         for name, proc in procs.items():
+            # A hung node's log ends with the stacks run_node's faulthandler dumps 3 s into its teardown.
             assert wait_until(lambda p=proc: p.poll() is not None, max(0.0, deadline - time.monotonic())), \
-                f"{name} still runs {STOP_TIMEOUT:.0f} s after {sig.name}"
+                f"{name} still runs {STOP_TIMEOUT:.0f} s after {sig.name}:\n" \
+                + (launcher.log_dir / f"{name}.log").read_text(errors="replace")[-6000:]
         launcher.poll()
     finally:
         launcher.shutdown()
