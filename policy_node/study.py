@@ -75,6 +75,15 @@ def _pm(values: list[float], fmt: str = ".0f") -> str:
     return f"{np.mean(arr):{fmt}} ± {np.std(arr):{fmt}}"
 
 
+def _nan_mean_std(arr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per column, ignoring NaN; a column without a value (a bin no episode ended in) stays NaN, a gap in the line."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmean(arr, axis=0), np.nanstd(arr, axis=0)
+
+
 def learning_curves_png(curves: dict[str, list[tuple[np.ndarray, np.ndarray]]], budget: int, path: Path,
                         title: str) -> None:
     import matplotlib
@@ -91,7 +100,7 @@ def learning_curves_png(curves: dict[str, list[tuple[np.ndarray, np.ndarray]]], 
             idx = np.digitize(steps, bins) - 1
             per_seed.append([np.mean(returns[idx == b]) if np.any(idx == b) else np.nan for b in range(len(centres))])
         arr = np.array(per_seed)
-        mean, std = np.nanmean(arr, axis=0), np.nanstd(arr, axis=0)
+        mean, std = _nan_mean_std(arr)
         ax.plot(centres, mean, label=space, color=cmap(i), lw=1.5)
         ax.fill_between(centres, mean - std, mean + std, color=cmap(i), alpha=0.15)
     ax.set_xlabel("environment steps (60 Hz policy steps)")
@@ -99,6 +108,65 @@ def learning_curves_png(curves: dict[str, list[tuple[np.ndarray, np.ndarray]]], 
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(ncol=2, fontsize=8, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def space_groups(spaces: list[str]) -> dict[str, dict[str, list[str]]]:
+    """The aggregations of Fig. 6.4: per aspect, the spaces of each group.
+
+    joint vs Cartesian (all spaces); position vs velocity vs torque, among the joint spaces (the
+    thesis's bottom plot: "Among joint action spaces"); base vs OI vs MI, without JT (torque has no
+    delta variants, so it would weigh on the base group alone; our choice, the thesis does not say)."""
+    def base(space: str) -> str:
+        return space.split("_")[-1]
+
+    def integration(space: str) -> str:
+        return space.split("_")[0] if "_" in space else "base"
+
+    joint = [s for s in spaces if base(s).startswith("J")]
+    return {
+        "joint vs Cartesian": {"joint": joint, "Cartesian": [s for s in spaces if base(s).startswith("C")]},
+        "order (joint spaces)": {name: [s for s in joint if base(s).endswith(letter)]
+                                 for name, letter in (("position", "P"), ("velocity", "V"), ("torque", "T"))},
+        "integration (without JT)": {name: [s for s in spaces if s != "JT" and integration(s) == name]
+                                     for name in ("base", "OI", "MI")},
+    }
+
+
+def grouped_curves_png(curves: dict[str, list[tuple[np.ndarray, np.ndarray]]], budget: int, path: Path,
+                       title: str) -> None:
+    """Fig. 6.4-like: one panel per aspect of :func:`space_groups`, each group's training reward as the
+    mean ± std over all its runs (every space and seed of the group, binned as in learning_curves_png)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    bins = np.linspace(0, budget, 41)
+    centres = 0.5 * (bins[1:] + bins[:-1])
+
+    def binned(steps: np.ndarray, returns: np.ndarray) -> list[float]:
+        idx = np.digitize(steps, bins) - 1
+        return [np.mean(returns[idx == b]) if np.any(idx == b) else np.nan for b in range(len(centres))]
+
+    aspects = space_groups(list(curves))
+    fig, axes = plt.subplots(1, len(aspects), figsize=(15, 4.5), sharey=True)
+    for ax, (aspect, groups) in zip(axes, aspects.items()):
+        for name, members in groups.items():
+            runs = [binned(*run) for space in members for run in curves.get(space, [])]
+            if not runs:
+                continue
+            arr = np.array(runs)
+            mean, std = _nan_mean_std(arr)
+            line, = ax.plot(centres, mean, lw=1.5, label=f"{name} ({len(runs)} runs)")
+            ax.fill_between(centres, mean - std, mean + std, color=line.get_color(), alpha=0.15)
+        ax.set_title(aspect)
+        ax.set_xlabel("environment steps (60 Hz policy steps)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="lower right")
+    axes[0].set_ylabel("episodic reward")
+    fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -161,7 +229,7 @@ def run_study(task: str, spaces: list[str], seeds: list[int], steps: int, stages
         })
     columns = [c for c in (rows[0].keys() if rows else []) if not c.startswith("_")]
     md = [f"## {task}: episodic reward during training and evaluation of the final policies", "",
-          f"Seeds {', '.join(map(str, seeds))} where trained (column `seeds`), ER at {', '.join(map(str, stage_steps))} steps (mean ± std over seeds); "
+          f"Seeds {', '.join(map(str, seeds))} were trained (column `seeds`), ER at {', '.join(map(str, stage_steps))} steps (mean ± std over seeds); "
           f"evaluation of the final models in `{profile}` at {control_hz} Hz control "
           f"({'27-goal grid' if task == 'reach' else 'seeded push episodes'}).", "",
           "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
@@ -178,6 +246,8 @@ def run_study(task: str, spaces: list[str], seeds: list[int], steps: int, stages
     if curves:
         learning_curves_png(curves, steps, out / f"{task}_learning_curves.png",
                             f"{task}: training episodic reward (mean ± std over seeds)")
+        grouped_curves_png(curves, steps, out / f"{task}_grouped_curves.png",
+                           f"{task}: training episodic reward by group (mean ± std over the group's runs)")
     if ship_best:
         for space, (_, d, e) in best.items():
             print(f"shipped {ship(d, e)}")
