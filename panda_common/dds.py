@@ -71,7 +71,7 @@ def clean_stale_shm(directory: str = SHM_DIR, min_port_age_s: float = PORT_MIN_A
 
     Segments: a process killed with SIGKILL leaves its segments behind (``fastrtps_<id>``), and with
     hundreds of them a new graph's participants were seen to find each other seconds late (a
-    test's observer matched the policy's publisher 49-176 actions after it began). Fast DDS keeps
+    test's observer matched the policy's publisher 49–176 actions after it began). Fast DDS keeps
     an exclusive lock on ``<file>_el`` while a participant uses ``<file>``; a file whose lock can
     be taken belongs to nobody (the check Fast DDS's own ``fastdds shm clean`` makes).
 
@@ -83,10 +83,11 @@ def clean_stale_shm(directory: str = SHM_DIR, min_port_age_s: float = PORT_MIN_A
     the process opening it: a recorder on a port left by a default-profile process lost 2456 of
     6000 messages of a 2.5 s stall (an ad-hoc trial of test_dds_profile's stall test). A port is
     removed when it is this user's, older than ``min_port_age_s``, no lock on it is held (a live
-    reader holds ``_el`` or ``_sl``) and no process maps it (readers and writers both map a port; ``/proc/<pid>/maps`` names it with
-    its inode). A process whose maps cannot be read is not counted (here: PID 1, the sandbox's
-    init); a writer among those would go on writing into the removed file, which matters only to a
-    reader that takes the same port number while that writer lives."""
+    reader holds ``_el`` or ``_sl``) and no process maps it (readers and writers both map a port;
+    ``/proc/<pid>/maps`` names it with its inode), checked twice, the second time just before the
+    removal. What is left: a process whose maps cannot be read is not counted (here: PID 1, the
+    sandbox's init), and one that opens an old port between that check and the removal (Fast DDS
+    takes milliseconds to map it) would lose it; the launcher cleans before it starts any node."""
     import fcntl
 
     removed = 0
@@ -103,20 +104,23 @@ def clean_stale_shm(directory: str = SHM_DIR, min_port_age_s: float = PORT_MIN_A
         removed += _unlink(directory, (base, name, f"sem.{base}_mutex"))
     mapped = _mapped_inodes(directory)
     now, me = time.time(), os.getuid()
+    candidates = {}
     for name in names:
         if not _PORT.fullmatch(name):
             continue
-        path = os.path.join(directory, name)
         try:
-            info = os.stat(path)
+            info = os.stat(os.path.join(directory, name))
         except FileNotFoundError:
             continue
         if info.st_uid != me or info.st_ino in mapped or now - info.st_mtime < min_port_age_s:
             continue
-        locks = [os.path.join(directory, name + suffix) for suffix in ("_el", "_sl")]
-        if any(_lock_held(lock, fcntl) for lock in locks):
-            continue
-        removed += _unlink(directory, (name, f"sem.{name}_mutex", name + "_el", name + "_sl"))
+        if not any(_lock_held(os.path.join(directory, name + suffix), fcntl) for suffix in ("_el", "_sl")):
+            candidates[name] = info.st_ino
+    if candidates:
+        mapped = _mapped_inodes(directory)
+    for name, inode in candidates.items():
+        if inode not in mapped:
+            removed += _unlink(directory, (name, f"sem.{name}_mutex", name + "_el", name + "_sl"))
     return removed
 
 
