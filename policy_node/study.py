@@ -142,6 +142,7 @@ def grouped_curves_png(curves: dict[str, list[tuple[np.ndarray, np.ndarray]]], b
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     bins = np.linspace(0, budget, 41)
     centres = 0.5 * (bins[1:] + bins[:-1])
@@ -162,6 +163,7 @@ def grouped_curves_png(curves: dict[str, list[tuple[np.ndarray, np.ndarray]]], b
             line, = ax.plot(centres, mean, lw=1.5, label=f"{name} ({len(runs)} runs)")
             ax.fill_between(centres, mean - std, mean + std, color=line.get_color(), alpha=0.15)
         ax.set_title(aspect)
+        ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda x, _: f"{x / 1000:g} k"))
         ax.set_xlabel("environment steps (60 Hz policy steps)")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="lower right")
