@@ -186,7 +186,7 @@ def port_free_domain() -> int:
 @pytest.mark.component
 def test_ports_a_killed_writer_left_are_removed_and_a_live_participants_kept(tmp_path):
     """The port files that outlive everyone who used them (Fast DDS would reopen them with their creator's
-    capacity and timeout) go; the ports of a live participant, which it maps, stay and it still talks."""
+    capacity and timeout) go; the ports of a live participant, which it maps, stay and it keeps running."""
     import time
 
     from panda_common.dds import SHM_DIR, clean_stale_shm
