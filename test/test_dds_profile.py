@@ -274,18 +274,11 @@ def test_a_recorder_stopped_for_seconds_loses_nothing_the_nodes_publish(install_
     import numpy as np
 
     from bags.reader import BagReader
-    from panda_common.dds import PORT_MIN_AGE_S
     from ros_processes import executable, process, read_progress, wait_until
 
     count, during_stall = 6000, 2000
     bag, progress = tmp_path / "bag", tmp_path / "progress"
-    # The recorder's and the publisher's ports already exist, left by a killed default-profile writer: the
-    # recorder must not reuse them (Fast DDS would, with their creator's 512 descriptors and 1 s timeout;
-    # an ad-hoc trial of this stall in such a domain, before bag_recorder cleaned them, lost 2456 of 6000).
-    domain = port_free_domain()
-    stale = leave_stale_ports(domain, tmp_path)
-    assert stale, "no stale port was left to test on"
-    time.sleep(PORT_MIN_AGE_S)  # the clean leaves younger ports alone
+    domain = port_free_domain()  # the recorder's reading of stale ports is the next test's
     env = {"ROS_DOMAIN_ID": str(domain)}
 
     def published() -> int:
@@ -294,11 +287,6 @@ def test_a_recorder_stopped_for_seconds_loses_nothing_the_nodes_publish(install_
     names = "[/joint_states,/clock,/sim/ground_truth/ee_pose,/sim/ground_truth/object_pose,/camera/image_raw]"
     recorder = [executable("bag_recorder"), "--ros-args", "-p", f"output:={bag}", "-p", f"topics:={names}"]
     with process(recorder, tmp_path / "recorder.log", env) as rec:
-        # The recorder first, so that it takes the port number the stale reader had.
-        assert wait_until(lambda: " to " in (tmp_path / "recorder.log").read_text(), 60), (tmp_path / "recorder.log").read_text()
-        ports = own_ports(rec.pid)
-        assert set(ports) & set(stale), f"the recorder read none of the stale ports' numbers: {sorted(ports)}, {sorted(stale)}"
-        assert not set(ports.values()) & {inode for inode, _ in stale.values()}, "the recorder reads a port a killed process left"
         with process([sys.executable, "-c", STREAMS, transports, str(count), str(progress)],
                      tmp_path / "publisher.log", env) as pub:
             assert wait_until(lambda: published() >= 1000, 60), (tmp_path / "publisher.log").read_text()
@@ -329,3 +317,30 @@ def test_a_recorder_stopped_for_seconds_loses_nothing_the_nodes_publish(install_
             "/sim/ground_truth/object_pose": count, "/camera/image_raw": images}, got
     else:
         assert len(js) < count - during_stall // 2, f"the defaults kept {len(js)} of {count} joint states"
+
+
+@pytest.mark.component
+def test_the_recorder_reads_no_port_a_killed_writer_left(install_dir, tmp_path):
+    """bag_recorder started in a domain whose ports a SIGKILLed default-profile writer left takes their numbers
+    with ports of its own (its profile's capacity and timeout), not the stale files: Fast DDS would reopen those
+    with their creator's 512 descriptors and 1 s healthy-check timeout (an ad-hoc trial of the stall test above
+    in such a domain, before bag_recorder cleaned them, kept 3544 of 6000 messages)."""
+    import signal
+    import time
+
+    from panda_common.dds import PORT_MIN_AGE_S
+    from ros_processes import executable, process, wait_until
+
+    domain = port_free_domain()
+    stale = leave_stale_ports(domain, tmp_path)
+    assert stale, "no stale port was left to test on"
+    time.sleep(PORT_MIN_AGE_S)  # the clean leaves younger ports alone
+    log = tmp_path / "recorder.log"
+    recorder = [executable("bag_recorder"), "--ros-args", "-p", f"output:={tmp_path / 'bag'}", "-p", "topics:=[/stale]"]
+    with process(recorder, log, {"ROS_DOMAIN_ID": str(domain)}) as rec:
+        assert wait_until(lambda: " to " in log.read_text(), 60), log.read_text()
+        ports = own_ports(rec.pid)
+        assert set(ports) & set(stale), f"the recorder took none of the stale ports' numbers: {sorted(ports)}, {sorted(stale)}"
+        assert not set(ports.values()) & {inode for inode, _ in stale.values()}, "the recorder reads a port a killed process left"
+        rec.send_signal(signal.SIGINT)
+        assert rec.wait(timeout=30) == 0, log.read_text()
