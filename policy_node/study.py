@@ -84,22 +84,29 @@ def _nan_mean_std(arr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return np.nanmean(arr, axis=0), np.nanstd(arr, axis=0)
 
 
+CURVE_BINS = 40  # a learning curve's step bins over the budget
+
+
+def _binned_curves(runs: list[tuple[np.ndarray, np.ndarray]], budget: int) -> tuple[np.ndarray, np.ndarray]:
+    """Bin centres, and per run the mean return of its episodes that ended in each bin (NaN: none did)."""
+    bins = np.linspace(0, budget, CURVE_BINS + 1)
+    per_run = []
+    for steps, returns in runs:
+        idx = np.digitize(steps, bins) - 1
+        per_run.append([np.mean(returns[idx == b]) if np.any(idx == b) else np.nan for b in range(CURVE_BINS)])
+    return 0.5 * (bins[1:] + bins[:-1]), np.array(per_run)
+
+
 def learning_curves_png(curves: dict[str, list[tuple[np.ndarray, np.ndarray]]], budget: int, path: Path,
                         title: str) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    bins = np.linspace(0, budget, 41)
-    centres = 0.5 * (bins[1:] + bins[:-1])
     fig, ax = plt.subplots(figsize=(9, 5.5))
     cmap = plt.get_cmap("tab20")
     for i, (space, runs) in enumerate(curves.items()):
-        per_seed = []
-        for steps, returns in runs:
-            idx = np.digitize(steps, bins) - 1
-            per_seed.append([np.mean(returns[idx == b]) if np.any(idx == b) else np.nan for b in range(len(centres))])
-        arr = np.array(per_seed)
+        centres, arr = _binned_curves(runs, budget)
         mean, std = _nan_mean_std(arr)
         ax.plot(centres, mean, label=space, color=cmap(i), lw=1.5)
         ax.fill_between(centres, mean - std, mean + std, color=cmap(i), alpha=0.15)
@@ -144,21 +151,14 @@ def grouped_curves_png(curves: dict[str, list[tuple[np.ndarray, np.ndarray]]], b
     import matplotlib.pyplot as plt
     import matplotlib.ticker
 
-    bins = np.linspace(0, budget, 41)
-    centres = 0.5 * (bins[1:] + bins[:-1])
-
-    def binned(steps: np.ndarray, returns: np.ndarray) -> list[float]:
-        idx = np.digitize(steps, bins) - 1
-        return [np.mean(returns[idx == b]) if np.any(idx == b) else np.nan for b in range(len(centres))]
-
     aspects = space_groups(list(curves))
     fig, axes = plt.subplots(1, len(aspects), figsize=(15, 4.5), sharey=True)
     for ax, (aspect, groups) in zip(axes, aspects.items()):
         for name, members in groups.items():
-            runs = [binned(*run) for space in members for run in curves.get(space, [])]
+            runs = [run for space in members for run in curves.get(space, [])]
             if not runs:
                 continue
-            arr = np.array(runs)
+            centres, arr = _binned_curves(runs, budget)
             mean, std = _nan_mean_std(arr)
             line, = ax.plot(centres, mean, lw=1.5, label=f"{name} ({len(runs)} runs)")
             ax.fill_between(centres, mean - std, mean + std, color=line.get_color(), alpha=0.15)
