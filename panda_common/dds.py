@@ -9,6 +9,7 @@ transport the user chose, or another RMW, is left alone.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import time
@@ -88,8 +89,6 @@ def clean_stale_shm(directory: str = SHM_DIR, min_port_age_s: float = PORT_MIN_A
     removal. What is left: a process whose maps cannot be read is not counted (here: PID 1, the
     sandbox's init), and one that opens an old port between that check and the removal (Fast DDS
     takes milliseconds to map it) would lose it; the launcher cleans before it starts any node."""
-    import fcntl
-
     removed = 0
     try:
         names = os.listdir(directory)
@@ -98,7 +97,7 @@ def clean_stale_shm(directory: str = SHM_DIR, min_port_age_s: float = PORT_MIN_A
     for name in names:
         if not (name.startswith("fastrtps_") and name.endswith("_el")) or _PORT.match(name):
             continue
-        if _lock_held(os.path.join(directory, name), fcntl):
+        if _lock_held(os.path.join(directory, name)):
             continue  # a live participant's
         base = name[:-len("_el")]
         removed += _unlink(directory, (base, name, f"sem.{base}_mutex"))
@@ -114,7 +113,7 @@ def clean_stale_shm(directory: str = SHM_DIR, min_port_age_s: float = PORT_MIN_A
             continue
         if info.st_uid != me or info.st_ino in mapped or now - info.st_mtime < min_port_age_s:
             continue
-        if not any(_lock_held(os.path.join(directory, name + suffix), fcntl) for suffix in ("_el", "_sl")):
+        if not any(_lock_held(os.path.join(directory, name + suffix)) for suffix in ("_el", "_sl")):
             candidates[name] = info.st_ino
     if candidates:
         mapped = _mapped_inodes(directory)
@@ -127,9 +126,11 @@ def clean_stale_shm(directory: str = SHM_DIR, min_port_age_s: float = PORT_MIN_A
 _PORT = re.compile(r"fastrtps_port\d+")
 
 
-def _lock_held(lock_path: str, fcntl) -> bool:
+def _lock_held(lock_path: str) -> bool:
     """Whether some process holds a lock on ``lock_path``: False when the file does not exist, True
     when it cannot be opened (another user's, so not ours to judge)."""
+    import fcntl
+
     try:
         fd = os.open(lock_path, os.O_RDWR)
     except FileNotFoundError:
@@ -165,11 +166,11 @@ def _mapped_inodes(directory: str) -> set[int]:
 
 
 def _unlink(directory: str, names: tuple[str, ...]) -> int:
+    """Remove what exists of ``names``; how many were removed (one gone already, or another user's in
+    the sticky /dev/shm, is skipped)."""
     count = 0
     for name in names:
-        try:
+        with contextlib.suppress(OSError):
             os.unlink(os.path.join(directory, name))
             count += 1
-        except OSError:
-            pass  # gone already, or another user's
     return count
