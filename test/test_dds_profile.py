@@ -129,6 +129,17 @@ while True:
 """
 
 
+def port_number(name: str) -> int | None:
+    """N of a shared-memory port file ``fastrtps_port<N>`` (None for any other file, its lock files included)."""
+    tail = name[len("fastrtps_port"):]
+    return int(tail) if name.startswith("fastrtps_port") and tail.isdigit() else None
+
+
+def in_domain(port: int, domain: int) -> bool:
+    """Whether a port number belongs to ROS domain ``domain`` (RTPS: 7400 + 250 d up to the next domain's)."""
+    return 7400 + 250 * domain <= port < 7650 + 250 * domain
+
+
 def leave_stale_ports(domain: int, tmp_path) -> dict[str, tuple[int, int]]:
     """The shared-memory port files a SIGKILLed writer leaves in ``domain`` once its reader has exited
     cleanly (the reader removes its lock file; the port's reference count, held in the port, stays
@@ -156,7 +167,7 @@ def leave_stale_ports(domain: int, tmp_path) -> dict[str, tuple[int, int]]:
                 proc.wait(timeout=10)
     ports = {}
     for name in set(os.listdir("/dev/shm")) - before:
-        if name.startswith("fastrtps_port") and name[len("fastrtps_port"):].isdigit():
+        if port_number(name) is not None:
             info = os.stat(f"/dev/shm/{name}")
             ports[name] = (info.st_ino, info.st_size)
     return ports
@@ -177,10 +188,9 @@ def own_ports(pid: int) -> dict[str, int]:
 
 
 def port_free_domain() -> int:
-    """A ROS domain none of whose shared-memory ports exists (ports 7400 + 250 d to 7650 + 250 d)."""
-    taken = {int(name[len("fastrtps_port"):]) for name in os.listdir("/dev/shm")
-             if name.startswith("fastrtps_port") and name[len("fastrtps_port"):].isdigit()}
-    return next(d for d in range(1, 233) if not any(7400 + 250 * d <= p < 7650 + 250 * d for p in taken))
+    """A ROS domain none of whose shared-memory ports exists."""
+    taken = {port_number(name) for name in os.listdir("/dev/shm")} - {None}
+    return next(d for d in range(1, 233) if not any(in_domain(p, d) for p in taken))
 
 
 @pytest.mark.component
@@ -193,7 +203,7 @@ def test_ports_a_killed_writer_left_are_removed_and_a_live_participants_kept(tmp
 
     domain = port_free_domain()
     stale = leave_stale_ports(domain, tmp_path)
-    own = [name for name in stale if 7400 + 250 * domain <= int(name[len("fastrtps_port"):]) < 7650 + 250 * domain]
+    own = [name for name in stale if in_domain(port_number(name), domain)]
     assert own, f"no port of domain {domain} was left: {sorted(stale)}"
     env = {**os.environ, "ROS_DOMAIN_ID": str(port_free_domain())}  # not `domain`: its stale ports would be reused
     hold = "import rclpy, time; from rclpy.node import Node; rclpy.init(); n = Node('live'); print('up', flush=True); time.sleep(120)"
@@ -202,7 +212,7 @@ def test_ports_a_killed_writer_left_are_removed_and_a_live_participants_kept(tmp
     try:
         assert live.stdout.readline().strip() == "up"
         time.sleep(1.0)
-        live_ports = {f for f in set(os.listdir(SHM_DIR)) - before if f.startswith("fastrtps_port") and f[13:].isdigit()}
+        live_ports = {f for f in set(os.listdir(SHM_DIR)) - before if port_number(f) is not None}
         assert live_ports, "the live participant made no port"
         clean_stale_shm(min_port_age_s=0.0)
         assert not [name for name in own if os.path.exists(f"{SHM_DIR}/{name}")]
