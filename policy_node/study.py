@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from policy_node.curves import band
 from policy_node.training import read_episodes
 
 
@@ -75,28 +76,6 @@ def _pm(values: list[float], fmt: str = ".0f") -> str:
     return f"{np.mean(arr):{fmt}} ± {np.std(arr):{fmt}}"
 
 
-def _nan_mean_std(arr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per column, ignoring NaN; a column without a value (a bin no episode ended in) stays NaN, a gap in the line."""
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        return np.nanmean(arr, axis=0), np.nanstd(arr, axis=0)
-
-
-CURVE_BINS = 40  # a learning curve's step bins over the budget
-
-
-def _binned_curves(runs: list[tuple[np.ndarray, np.ndarray]], budget: int) -> tuple[np.ndarray, np.ndarray]:
-    """Bin centres, and per run the mean return of its episodes that ended in each bin (NaN: none did)."""
-    bins = np.linspace(0, budget, CURVE_BINS + 1)
-    per_run = []
-    for steps, returns in runs:
-        idx = np.digitize(steps, bins) - 1
-        per_run.append([np.mean(returns[idx == b]) if np.any(idx == b) else np.nan for b in range(CURVE_BINS)])
-    return 0.5 * (bins[1:] + bins[:-1]), np.array(per_run)
-
-
 def learning_curves_png(curves: dict[str, list[tuple[np.ndarray, np.ndarray]]], budget: int, path: Path,
                         title: str) -> None:
     import matplotlib
@@ -106,8 +85,7 @@ def learning_curves_png(curves: dict[str, list[tuple[np.ndarray, np.ndarray]]], 
     fig, ax = plt.subplots(figsize=(9, 5.5))
     cmap = plt.get_cmap("tab20")
     for i, (space, runs) in enumerate(curves.items()):
-        centres, arr = _binned_curves(runs, budget)
-        mean, std = _nan_mean_std(arr)
+        centres, mean, std = band(runs, budget)
         ax.plot(centres, mean, label=space, color=cmap(i), lw=1.5)
         ax.fill_between(centres, mean - std, mean + std, color=cmap(i), alpha=0.15)
     ax.set_xlabel("environment steps (60 Hz policy steps)")
@@ -158,8 +136,7 @@ def grouped_curves_png(curves: dict[str, list[tuple[np.ndarray, np.ndarray]]], b
             runs = [run for space in members for run in curves.get(space, [])]
             if not runs:
                 continue
-            centres, arr = _binned_curves(runs, budget)
-            mean, std = _nan_mean_std(arr)
+            centres, mean, std = band(runs, budget)
             line, = ax.plot(centres, mean, lw=1.5, label=f"{name} ({len(runs)} runs)")
             ax.fill_between(centres, mean - std, mean + std, color=line.get_color(), alpha=0.15)
         ax.set_title(aspect)

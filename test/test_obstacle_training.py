@@ -140,8 +140,9 @@ def test_short_td3_run_writes_model_episodes_and_manifest(tmp_path):
     assert np.any(model.actor.mu[-2].weight.detach().numpy() != 0)  # the actor learned (actor_starts=0)
     # The report: curves (training and validation) and the table.
     from policy_node.obstacle.report import write_report
-    png, table, summary = write_report([tmp_path], tmp_path / "report")
-    assert png.stat().st_size > 0 and f"| {tmp_path.name} | VL | 150 |" in table.read_text()
+    png, bands, terms, table, summary = write_report([tmp_path], tmp_path / "report")
+    assert png.stat().st_size > 0 and bands.name == "training_bands.png" and terms.name == "reward_terms.png"
+    assert f"| {tmp_path.name} | VL | 150 |" in table.read_text()
     assert json.loads(summary.read_text())["training"][0]["steps"] == 150
     # The actor learns at a tenth of the critic's rate.
     assert model.actor.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)

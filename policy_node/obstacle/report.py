@@ -1,5 +1,7 @@
 """Training curves (success rate and average episode return over env steps, PNG) and the table:
-a row per run, then mean ± std over the seeds of each (mode, obstacles); markdown, CSV and JSON."""
+a row per run, then mean ± std over the seeds of each (mode, obstacles); markdown, CSV and JSON.
+Over seeds: Fig. 7.4 (return and success, mean ± std bands per (mode, obstacles)) and Fig. B.1 (the four
+reward terms of Eq. 7.5 summed per episode, the same bands), both from the runs' ``episodes.csv``."""
 from __future__ import annotations
 
 import csv
@@ -8,7 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from policy_node.obstacle.training import read_episodes
+from policy_node.curves import CURVE_BINS, band
+from policy_node.obstacle.training import TERMS, read_episodes
 
 WINDOW = 20  # episodes, the thesis's running-mean window
 THESIS = {("RPL", 1): "84 ± 6", ("VL", 1): "39 ± 27", ("RPL", 3): "72"}  # (mode, obstacles): success %
@@ -95,7 +98,53 @@ def write_report(runs: list[Path], out: Path, eval_json: Path | None = None) -> 
                      "per row, deterministic policy.\n")
     (out / "results.json").write_text(json.dumps({"training": rows, "evaluation": [
         {k: v for k, v in e.items() if k != "episodes"} for e in evals]}, indent=2) + "\n")
-    return [png, table, out / "results.json"]  # and results.csv beside them
+    return [png, *seed_band_pngs(runs, out), table, out / "results.json"]  # and results.csv beside them
+
+
+def group_runs(runs: list[Path]) -> dict[str, list[dict[str, np.ndarray]]]:
+    """Each run's episodes by its (mode, obstacles), labelled "RPL, 1 obstacle(s)"."""
+    groups: dict[str, list[dict[str, np.ndarray]]] = {}
+    for run in runs:
+        config = json.loads((Path(run) / "train.json").read_text())["config"]
+        label = f"{config['mode']}, {int(config.get('n_obstacles', 1))} obstacle(s)"
+        groups.setdefault(label, []).append(read_episodes(run))
+    return dict(sorted(groups.items()))
+
+
+def seed_band_pngs(runs: list[Path], out: Path) -> list[Path]:
+    """``training_bands.png`` (Fig. 7.4: average episode return and training success) and
+    ``reward_terms.png`` (Fig. B.1: r_collide, r_goal, r_dist, r_control per episode), each the mean ±
+    std over the runs (seeds) of a (mode, obstacles), binned by the env step an episode ended at."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import matplotlib.ticker
+
+    groups = group_runs(runs)
+    budget = max(int(json.loads((Path(r) / "train.json").read_text())["steps"]) for r in runs)
+    panels = {"training_bands.png": [("return", "average episode return", 1.0),
+                                     ("success", "training success (%)", 100.0)],
+              "reward_terms.png": [(f"r_{t}", f"r_{t} per episode", 1.0) for t in TERMS]}
+    paths = []
+    for name, columns in panels.items():
+        fig, axes = plt.subplots(1, len(columns), figsize=(5 * len(columns), 4.2))
+        for ax, (column, title, scale) in zip(axes, columns):
+            for label, episodes in groups.items():
+                centres, mean, std = band([(e["timesteps"], scale * e[column]) for e in episodes], budget)
+                line, = ax.plot(centres, mean, lw=1.5, label=f"{label}, {len(episodes)} seed(s)")
+                ax.fill_between(centres, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+            ax.set_title(title, fontsize=10)
+            ax.set_xlabel("environment steps (60 Hz)")
+            ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda x, _: f"{x / 1000:.0f} k"))
+            ax.grid(alpha=0.3)
+        axes[0].legend(fontsize=8)
+        fig.suptitle("mean ± std over seeds; each seed's episodes averaged per bin of "
+                     f"{budget / CURVE_BINS / 1000:g} k steps", fontsize=9)
+        fig.tight_layout()
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+        paths.append(out / name)
+    return paths
 
 
 def _pm(values: list[float]) -> str:
