@@ -34,6 +34,7 @@ from clas.replay import ReplayBuffer
 from clas.baselines import RawSacLearner
 from clas.laser import LaserLearner
 from clas.sac import ClasLearner
+from policy_node.episode_loop import EpisodeLoop
 
 CHECKPOINT = "checkpoint.pt"
 # The networks (no replay, no optimiser state) at the evaluation with the highest mean return so far, as
@@ -67,7 +68,12 @@ def training_env(cfg: ClasConfig) -> MultiPandaLiftEnv | DeployedLiftEnv:
     return make_env(cfg.scene, max_episode_steps=cfg.max_episode_steps, physics_dt=cfg.physics_dt)
 
 
-class Trainer:
+class Trainer(EpisodeLoop):
+    """One CLAS or baseline run: the environment loop, SAC and the latent model's updates, evaluations,
+    checkpoints with the replay."""
+
+    checkpoint_name = CHECKPOINT
+
     def __init__(self, cfg: ClasConfig, run_dir: Path | None = None, tensorboard: bool = True,
                  progress: bool = True, device: str = "cpu") -> None:
         setup_torch()
@@ -155,49 +161,28 @@ class Trainer:
                 "success_rate": float(np.mean(successes)), "returns": returns, "mask_central": mask_central,
                 "unstable_episodes": unstable}
 
+    @property
+    def step_count(self) -> int:
+        return self.steps
+
     def train(self, total_steps: int | None = None, max_episodes: int | None = None) -> list[dict[str, Any]]:
         """Whole episodes until ``total_steps`` (or ``max_episodes`` more); evaluates at the first episode end
         past each ``eval_every_steps``, checkpoints every ``checkpoint_every_episodes`` episodes."""
-        total = total_steps or self.cfg.total_steps
-        bar = None
-        if self.progress:
-            from tqdm import tqdm
-            bar = tqdm(total=total, initial=self.steps, unit="step", dynamic_ncols=True)
-        done_episodes = 0
-        try:
-            while self.steps < total and (max_episodes is None or done_episodes < max_episodes):
-                before = self.steps
-                info = self.run_episode()
-                done_episodes += 1
-                self.episode_log.append({"steps": self.steps, "return": info["train/episode_return"],
-                                         "success": info["train/success"]})
-                self._log(info)
-                if self.steps >= self.next_eval:
-                    result = self.evaluate()
-                    self.evaluations.append(result)
-                    if self.run_dir is not None and result["mean_return"] > self._kept_best():
-                        self.save_best(self.run_dir / BEST, result)
-                    every = self.cfg.eval_every_steps
-                    self.next_eval += every * (1 + (self.steps - self.next_eval) // every)
-                    self._log({"eval/mean_return": result["mean_return"], "eval/success_rate": result["success_rate"]})
-                if self.run_dir is not None and self.episodes % self.cfg.checkpoint_every_episodes == 0:
-                    self.save(self.run_dir / CHECKPOINT)
-                if bar is not None:
-                    bar.update(self.steps - before)
-                    bar.set_postfix(ret=f"{info['train/episode_return']:.1f}", sac=self.learner.sac_updates)
-        finally:
-            if bar is not None:
-                bar.close()
-        if self.run_dir is not None:
-            self.save(self.run_dir / CHECKPOINT)
-        if self.writer is not None:
-            self.writer.flush()
-        return self.evaluations
+        return self.run_loop(total_steps or self.cfg.total_steps, max_episodes, self.cfg.eval_every_steps,
+                             self.cfg.checkpoint_every_episodes)
 
-    def _log(self, values: dict[str, float]) -> None:
-        if self.writer is not None:
-            for key, value in values.items():
-                self.writer.add_scalar(key, value, self.steps)
+    def on_episode(self, info: dict[str, Any]) -> None:
+        self.episode_log.append({"steps": self.steps, "return": info["train/episode_return"],
+                                 "success": info["train/success"]})
+        self.log(info)
+
+    def on_evaluation(self, result: dict[str, Any]) -> None:
+        if self.run_dir is not None and result["mean_return"] > self._kept_best():
+            self.save_best(self.run_dir / BEST, result)
+        self.log({"eval/mean_return": result["mean_return"], "eval/success_rate": result["success_rate"]})
+
+    def postfix(self, info: dict[str, Any]) -> dict[str, str]:
+        return {"ret": f"{info['train/episode_return']:.1f}", "sac": str(self.learner.sac_updates)}
 
     # -- checkpoints --------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:

@@ -27,6 +27,7 @@ from cure.config import ALGOS, PRESETS, SRL_MODELS, ACTION_REPEAT, CureConfig
 from cure.envs import PixelEnv
 from cure.learner import Learner
 from cure.replay import CURIOUS, RANDOM, TASK, ReplayBuffer
+from policy_node.episode_loop import EpisodeLoop
 
 CHECKPOINT = "checkpoint.pt"
 MODEL = "model.pt"  # the end of a training: the checkpoint without the replay (what cure.r1 and a sweep keep)
@@ -41,9 +42,11 @@ def setup_torch(threads: int | None = None) -> None:
         torch.set_num_threads(threads)
 
 
-class Trainer:
+class Trainer(EpisodeLoop):
     """The environment loop of Algorithm 1 with SAC-AE's schedule: `init_random_samples` random
     actions, then as many updates at once (SAC-AE's pretraining on them), then one update per step."""
+
+    checkpoint_name, step_unit = CHECKPOINT, "env step"
 
     def __init__(self, config: CureConfig, run_dir: Path | None = None, tensorboard: bool = True,
                  progress: bool = True) -> None:
@@ -118,49 +121,30 @@ class Trainer:
                 "std_return": float(np.std(returns)), "returns": returns}
 
     # The loop ------------------------------------------------------------------------------------
+    @property
+    def step_count(self) -> int:
+        return self.env_steps
+
     def train(self, total_env_steps: int | None = None, max_episodes: int | None = None) -> list[dict]:
         """Whole episodes until `total_env_steps` (or `max_episodes` more episodes); evaluates at the
         first episode end past each eval_every_env_steps, checkpoints every checkpoint_every_episodes."""
-        total = total_env_steps or self.config.total_env_steps
-        bar = None
-        if self.progress:
-            from tqdm import tqdm
-            bar = tqdm(total=total, initial=self.env_steps, unit="env step", dynamic_ncols=True)
-        done_episodes = 0
-        try:
-            while self.env_steps < total and (max_episodes is None or done_episodes < max_episodes):
-                before = self.env_steps
-                info = self.run_episode()
-                done_episodes += 1
-                self._log(info)
-                if self.run_dir is not None:
-                    with open(self.run_dir / EPISODES, "a") as f:
-                        f.write(f"{self.env_steps},{self.episodes},{info['episode_return']:.6g},{self.learner.updates}\n")
-                if self.env_steps >= self.next_eval:
-                    result = self.evaluate()
-                    self.evaluations.append(result)
-                    self.next_eval += self.config.eval_every_env_steps * (
-                        1 + (self.env_steps - self.next_eval) // self.config.eval_every_env_steps)
-                    self._log({"eval/mean_return": result["mean_return"]})
-                if self.run_dir is not None and self.episodes % self.config.checkpoint_every_episodes == 0:
-                    self.save(self.run_dir / CHECKPOINT)
-                if bar is not None:
-                    bar.update(self.env_steps - before)
-                    bar.set_postfix(ret=f"{info['episode_return']:.0f}", updates=self.learner.updates)
-        finally:
-            if bar is not None:
-                bar.close()
-        if self.run_dir is not None:
-            self.save(self.run_dir / CHECKPOINT)
-            self.save_model(self.run_dir / MODEL)
-        if self.writer is not None:
-            self.writer.flush()
-        return self.evaluations
+        return self.run_loop(total_env_steps or self.config.total_env_steps, max_episodes,
+                             self.config.eval_every_env_steps, self.config.checkpoint_every_episodes)
 
-    def _log(self, values: dict[str, float]) -> None:
-        if self.writer is not None:
-            for key, value in values.items():
-                self.writer.add_scalar(key, value, self.env_steps)
+    def on_episode(self, info: dict[str, float]) -> None:
+        self.log(info)
+        if self.run_dir is not None:
+            with open(self.run_dir / EPISODES, "a") as f:
+                f.write(f"{self.env_steps},{self.episodes},{info['episode_return']:.6g},{self.learner.updates}\n")
+
+    def on_evaluation(self, result: dict) -> None:
+        self.log({"eval/mean_return": result["mean_return"]})
+
+    def on_finish(self) -> None:
+        self.save_model(self.run_dir / MODEL)
+
+    def postfix(self, info: dict[str, float]) -> dict[str, str]:
+        return {"ret": f"{info['episode_return']:.0f}", "updates": str(self.learner.updates)}
 
     # Checkpoints ---------------------------------------------------------------------------------
     def state_dict(self) -> dict:
