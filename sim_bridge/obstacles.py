@@ -95,20 +95,24 @@ def _inner_radius(kind: str, size: np.ndarray) -> float:
     return float(np.min(size))
 
 
+def path_frame(start: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unit vectors along the straight path start → goal and the two across it (``side``, ``up``) that
+    the obstacles' offsets are drawn in."""
+    axis = (goal - start) / np.linalg.norm(goal - start)
+    helper = np.array([0.0, 0.0, 1.0]) if abs(axis[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    side = np.cross(axis, helper)
+    side /= np.linalg.norm(side)
+    return axis, side, np.cross(side, axis)
+
+
 def sample_obstacles(rng: np.random.Generator, start: np.ndarray, goal: np.ndarray, n: int,
                      max_tries: int = 500, layout: str = "centred") -> list[Obstacle] | None:
     """n obstacles between ``start`` and ``goal``, or None if none fit (the caller samples again).
     ``layout``: where the first one sits across the segment (module docstring)."""
     if layout not in LAYOUTS:
         raise ValueError(f"layout must be one of {', '.join(LAYOUTS)}, got {layout!r}")
-    axis = goal - start
-    length = float(np.linalg.norm(axis))
-    axis = axis / length
-    # Two unit vectors perpendicular to the path, for lateral offsets.
-    helper = np.array([0.0, 0.0, 1.0]) if abs(axis[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    side = np.cross(axis, helper)
-    side /= np.linalg.norm(side)
-    up = np.cross(side, axis)
+    axis, side, up = path_frame(start, goal)
+    length = float(np.linalg.norm(goal - start))
     placed: list[Obstacle] = []
     for _ in range(max_tries):
         if len(placed) == n:
