@@ -31,6 +31,14 @@ def test_gymnasium_api():
     env.close()
 
 
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_every_obstacle_count_places_that_many_obstacles_with_one_observation_layout(n):
+    env = PandaObstacleEnv(n_obstacles=n, seed=0, encoder=ENCODER, max_episode_steps=5)
+    obs, _ = env.reset(seed=4)
+    assert len(env.sim.obstacles()) == n and obs.shape == env.observation_space.shape
+    env.close()
+
+
 def _place_goal_at_tcp(env, offset=(0.0, 0.0, 0.0)):
     goal = env.sim.tcp_position() + np.asarray(offset)
     env.sim.episode.goal = goal.copy()

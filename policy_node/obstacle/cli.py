@@ -6,9 +6,10 @@ import json
 import sys
 from pathlib import Path
 
-from sim_bridge.obstacles import LAYOUTS
+from sim_bridge.obstacles import LAYOUTS, MAX_OBSTACLES
 
 RUNS = Path("runs/obstacle")
+OBSTACLE_COUNTS = tuple(range(1, MAX_OBSTACLES + 1))
 
 
 def run_name(mode: str, n_obstacles: int, layout: str, seed: int) -> str:
@@ -22,7 +23,7 @@ def train_main(argv: list[str] | None = None) -> int:
     p.add_argument("--mode", choices=("RPL", "VL"), default="RPL")
     p.add_argument("--seeds", type=int, nargs="+", default=[0])
     p.add_argument("--steps", type=int, default=20_000, help="environment steps per run (60 Hz policy steps)")
-    p.add_argument("--obstacles", type=int, choices=(1, 3), default=1)
+    p.add_argument("--obstacles", type=int, choices=OBSTACLE_COUNTS, default=1)
     p.add_argument("--layout", choices=LAYOUTS, default="centred",
                    help="where the first obstacle sits (sim_bridge.obstacles); runs of another than centred are "
                         "named <mode>_o<obstacles>_<layout>_s<seed>")
@@ -67,7 +68,7 @@ def eval_main(argv: list[str] | None = None) -> int:
     p.add_argument("runs", type=Path, nargs="*", help="run folders with model.zip and train.json")
     p.add_argument("--baseline", action="store_true", help="also evaluate the RMP baseline alone (a = 0)")
     p.add_argument("--episodes", type=int, default=20)
-    p.add_argument("--obstacles", type=int, choices=(1, 3), default=1)
+    p.add_argument("--obstacles", type=int, choices=OBSTACLE_COUNTS, default=1)
     p.add_argument("--layout", choices=LAYOUTS, default=None,
                    help="obstacle layout of the episodes (default: each policy's training layout; centred for --baseline)")
     p.add_argument("--encoder", default=None)
@@ -123,7 +124,7 @@ def study_main(argv: list[str] | None = None) -> int:
                                 "training curves and the table (per-seed rows, mean ± std) from the runs' records")
     p.add_argument("--modes", nargs="+", choices=("RPL", "VL"), default=["RPL", "VL"])
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
-    p.add_argument("--obstacles", type=int, nargs="+", choices=(1, 3), default=[1])
+    p.add_argument("--obstacles", type=int, nargs="+", choices=OBSTACLE_COUNTS, default=[1])
     p.add_argument("--layout", choices=LAYOUTS, default="centred", help="obstacle layout of training and evaluation")
     p.add_argument("--steps", type=int, default=20_000, help="environment steps per run (60 Hz policy steps)")
     p.add_argument("--episodes", type=int, default=20, help="held-out evaluation episodes per run")

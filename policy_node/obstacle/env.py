@@ -1,6 +1,6 @@
-"""``PandaObstacle-v0``: reach a goal past 1 or 3 obstacles, seen through the beta-VAE, in the RMP space.
+"""``PandaObstacle-v0``: reach a goal past 1 to 3 obstacles, seen through the beta-VAE, in the RMP space.
 
-Simulator: :class:`sim_bridge.simulation.PandaSim` ``('obstacle', n_obstacles=1|3)`` behind the
+Simulator: :class:`sim_bridge.simulation.PandaSim` ``('obstacle', n_obstacles=1..3)`` behind the
 robot side of :class:`sim_bridge.bridge_core.BridgeCore`, the sim bridge's own core: torques are
 clamped and, with ``robot_rate_limit`` (default, as on the Panda and in the graph), rate-limited to
 1000 N m/s, because a policy trained without it does not survive it: a VL policy trained on the
