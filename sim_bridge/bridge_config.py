@@ -22,6 +22,7 @@ class BridgeConfig:
     seed: int = _DEFAULTS["seed"]
     n_obstacles: int = _DEFAULTS["n_obstacles"]
     obstacle_layout: str = _DEFAULTS["obstacle_layout"]
+    obstacle_shapes: tuple[str, ...] = tuple(_DEFAULTS["obstacle_shapes"])
     mode: str = _DEFAULTS["mode"]
     camera_rate: float = _DEFAULTS["camera_rate"]
     image_width: int = _DEFAULTS["image_width"]

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim_bridge.obstacles import KINDS
 from sim_bridge.profiles import DynamicsProfile
 from sim_bridge.robot_side import DEFAULT_BRAKE_DAMPING, DEFAULT_WATCHDOG_PERIOD, Event, RobotSide
 from sim_bridge.simulation import PHYSICS_DT, Episode, PandaSim
@@ -43,13 +44,15 @@ class BridgeCore:
                  watchdog_period: float = DEFAULT_WATCHDOG_PERIOD,
                  brake_damping: tuple[float, ...] = DEFAULT_BRAKE_DAMPING, torque_rate_limit: bool = True,
                  mujoco_timestep: float | None = None, robot_model: str = "panda",
-                 obstacle_layout: str = "centred") -> None:
+                 obstacle_layout: str = "centred", obstacle_shapes: tuple[str, ...] | None = None) -> None:
         self.profile = profile
         self.robot_model = robot_model
         self.n_obstacles, self.obstacle_layout = n_obstacles, obstacle_layout
+        self.obstacle_shapes = tuple(obstacle_shapes) if obstacle_shapes else KINDS
         self.mujoco_timestep = mujoco_timestep
         self.sim = PandaSim(task, seed, profile=profile, n_obstacles=n_obstacles, mujoco_timestep=mujoco_timestep,
-                            robot_model=robot_model, obstacle_layout=obstacle_layout)
+                            robot_model=robot_model, obstacle_layout=obstacle_layout,
+                            obstacle_shapes=self.obstacle_shapes)
         self.robot = RobotSide(watchdog_period, brake_damping, PHYSICS_DT, torque_rate_limit, limits=self.sim.limits)
         self.counters = Counters()
         self._fresh = False
@@ -106,7 +109,8 @@ class BridgeCore:
             # Build first: a bad task raises here and leaves the running scene untouched.
             new = PandaSim(task, 0 if seed is None else seed, profile=self.profile,
                            n_obstacles=self.n_obstacles, mujoco_timestep=self.mujoco_timestep,
-                           robot_model=self.robot_model, obstacle_layout=self.obstacle_layout)
+                           robot_model=self.robot_model, obstacle_layout=self.obstacle_layout,
+                           obstacle_shapes=self.obstacle_shapes)
             self.sim.close()
             self.sim = new
             episode = new.episode

@@ -81,7 +81,7 @@ def _node_class():
             c = self.cfg
             self.core = BridgeCore(c.task, c.profile, c.seed, c.n_obstacles, c.watchdog_period,
                                    tuple(c.brake_damping), robot_model=c.robot_model,
-                                   obstacle_layout=c.obstacle_layout)
+                                   obstacle_layout=c.obstacle_layout, obstacle_shapes=tuple(c.obstacle_shapes))
             self.lock = threading.Lock()  # the core is shared by callbacks and the realtime loop
             self.pub_joint = self._pub(JointState, topics.JOINT_STATES)
             self.pub_clock = self._pub(Clock, topics.CLOCK_TOPIC)

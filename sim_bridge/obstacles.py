@@ -105,19 +105,30 @@ def path_frame(start: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndar
     return axis, side, np.cross(side, axis)
 
 
+def check_shapes(shapes: tuple[str, ...] | list[str]) -> tuple[str, ...]:
+    """The obstacle kinds to draw from, checked: a non-empty subset of :data:`KINDS`, in KINDS' order."""
+    unknown = sorted(set(shapes) - set(KINDS))
+    if unknown or not shapes:
+        raise ValueError(f"obstacle shapes must be a non-empty subset of {', '.join(KINDS)}, got {list(shapes)}")
+    return tuple(k for k in KINDS if k in shapes)
+
+
 def sample_obstacles(rng: np.random.Generator, start: np.ndarray, goal: np.ndarray, n: int,
-                     max_tries: int = 500, layout: str = "centred") -> list[Obstacle] | None:
+                     max_tries: int = 500, layout: str = "centred",
+                     shapes: tuple[str, ...] = KINDS) -> list[Obstacle] | None:
     """n obstacles between ``start`` and ``goal``, or None if none fit (the caller samples again).
-    ``layout``: where the first one sits across the segment (module docstring)."""
+    ``layout``: where the first one sits across the segment (module docstring); ``shapes``: the kinds
+    drawn from (all three: the same draws as ever; a subset: chapter 7's unseen-shape test)."""
     if layout not in LAYOUTS:
         raise ValueError(f"layout must be one of {', '.join(LAYOUTS)}, got {layout!r}")
+    shapes = check_shapes(shapes)
     axis, side, up = path_frame(start, goal)
     length = float(np.linalg.norm(goal - start))
     placed: list[Obstacle] = []
     for _ in range(max_tries):
         if len(placed) == n:
             return placed
-        kind = KINDS[rng.integers(len(KINDS))]
+        kind = shapes[rng.integers(len(shapes))]
         size = _sample_size(rng, kind, SIZE_SCALE[layout])
         rb = bounding_radius(kind, size)
         t = rng.uniform(*SEGMENT_FRACTION_RANGE)

@@ -42,6 +42,15 @@ sim_bridge:
       segment (centred), beside it to a random side (offset), or beside it and twice the size (offset_large).
     validation:
       one_of<>: [[centred, offset, offset_large]]
+  obstacle_shapes:
+    type: string_array
+    default_value: [cuboid, sphere, cylinder]
+    description: >-
+      The obstacle kinds the obstacle task draws from (sim_bridge/obstacles.py); a subset replays chapter 7's
+      unseen-shape test (a policy trained on two kinds, shown the third).
+    validation:
+      not_empty<>: []
+      one_of<>: [[cuboid, sphere, cylinder]]
   mode:
     type: string
     default_value: lockstep

@@ -90,8 +90,8 @@ class PandaSim:
 
     ``profile``: "nominal" (the training simulator) or "gap" (the stand-in for
     the real robot), or a :class:`~sim_bridge.profiles.DynamicsProfile`.
-    ``n_obstacles``: 1 to 3, and ``obstacle_layout`` (:data:`sim_bridge.obstacles.LAYOUTS`), used
-    by the ``obstacle`` task only. ``mujoco_timestep``: MuJoCo's
+    ``n_obstacles``: 1 to 3, ``obstacle_layout`` (:data:`sim_bridge.obstacles.LAYOUTS`) and
+    ``obstacle_shapes`` (a subset of :data:`sim_bridge.obstacles.KINDS`), used by the ``obstacle`` task only. ``mujoco_timestep``: MuJoCo's
     step instead of the scene's (it must divide the 1 ms physics step). ``robot_model``: the
     arm, ``panda`` or ``fr3`` (:mod:`panda_common.fr3_model`; the reach scene only), with the same
     actuation (gravity-free joint torques, gravity compensated by the arm's own Pinocchio model)
@@ -100,7 +100,8 @@ class PandaSim:
 
     def __init__(self, task: str = "reach", seed: int = 0, profile: str | DynamicsProfile = "nominal",
                  n_obstacles: int = 1, mujoco_timestep: float | None = None, robot_model: str = "panda",
-                 obstacle_layout: str = "centred") -> None:
+                 obstacle_layout: str = "centred",
+                 obstacle_shapes: tuple[str, ...] = obstacle_sampling.KINDS) -> None:
         self.task = task
         self.robot_model = robot_model
         self.limits: RobotLimits = limits_for(robot_model)
@@ -112,6 +113,7 @@ class PandaSim:
             raise ValueError(f"obstacle_layout must be one of {', '.join(obstacle_sampling.LAYOUTS)}, "
                              f"got {obstacle_layout!r}")
         self.obstacle_layout = obstacle_layout
+        self.obstacle_shapes = obstacle_sampling.check_shapes(obstacle_shapes)
         # The Panda's call stays compile_scene(task): tests stand in their own one-argument scenes.
         self.model = compile_scene(task) if robot_model == "panda" else compile_scene(task, robot_model)
         if mujoco_timestep is not None:  # another MuJoCo step than the scene's (contact_stress compares them)
@@ -212,7 +214,8 @@ class PandaSim:
         goal = OBSTACLE_GOAL.copy()
         while True:
             placed = obstacle_sampling.sample_obstacles(rng, start, goal, self.n_obstacles,
-                                                        layout=self.obstacle_layout)
+                                                        layout=self.obstacle_layout,
+                                                        shapes=self.obstacle_shapes)
             if placed is None:
                 continue
             self._slots.place(self.data, placed)

@@ -104,7 +104,8 @@ def test_node_configs_and_schemas_agree():
     from panda_common import topics
     from policy_node.runtime import OBJECT_SOURCES
     from sim_bridge.bridge_core import MODES as SIM_MODES
-    from sim_bridge.obstacles import MAX_OBSTACLES
+    from sim_bridge.bridge_config import BridgeConfig
+    from sim_bridge.obstacles import KINDS, LAYOUTS, MAX_OBSTACLES
     from sim_bridge.profiles import PROFILES
     from sim_bridge.robot_side import DEFAULT_BRAKE_DAMPING, DEFAULT_WATCHDOG_PERIOD
     from sim_bridge.scenes import TASKS
@@ -125,6 +126,12 @@ def test_node_configs_and_schemas_agree():
     assert sim["task"].choices == TASKS and set(sim["mode"].choices) == set(SIM_MODES)
     assert sim["profile"].choices == tuple(PROFILES)
     assert sim["n_obstacles"].validation["bounds<>"][1] == MAX_OBSTACLES
+    assert sim["obstacle_layout"].choices == LAYOUTS
+    assert set(sim["obstacle_shapes"].choices) == set(KINDS) and set(sim["obstacle_shapes"].default) == set(KINDS)
+    assert BridgeConfig(obstacle_shapes=("sphere", "cylinder")).validate().obstacle_shapes == ("sphere", "cylinder")
+    for bad in ((), ("cone",)):
+        with pytest.raises(ValueError, match="obstacle_shapes"):
+            BridgeConfig(obstacle_shapes=bad).validate()
     assert sim["brake_damping"].default == DEFAULT_BRAKE_DAMPING
     assert sim["watchdog_period"].default == DEFAULT_WATCHDOG_PERIOD
     assert schema_for("policy").by_name["object_source"].choices == OBJECT_SOURCES

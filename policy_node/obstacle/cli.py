@@ -6,15 +6,18 @@ import json
 import sys
 from pathlib import Path
 
-from sim_bridge.obstacles import LAYOUTS, MAX_OBSTACLES
+from sim_bridge.obstacles import KINDS, LAYOUTS, MAX_OBSTACLES
 
 RUNS = Path("runs/obstacle")
 OBSTACLE_COUNTS = tuple(range(1, MAX_OBSTACLES + 1))
 
 
-def run_name(mode: str, n_obstacles: int, layout: str, seed: int) -> str:
-    """A training run's folder: the shipped layout's runs keep their names."""
-    return f"{mode}_o{n_obstacles}_s{seed}" if layout == "centred" else f"{mode}_o{n_obstacles}_{layout}_s{seed}"
+def run_name(mode: str, n_obstacles: int, layout: str, seed: int, shapes: tuple[str, ...] = KINDS) -> str:
+    """A training run's folder: <mode>_o<obstacles>[_<layout>][_<shape>+<shape>]_s<seed>, the layout
+    named off centred and the shapes when not all three (so the shipped layout's runs keep their names)."""
+    parts = [mode, f"o{n_obstacles}", *([layout] if layout != "centred" else []),
+             *(["+".join(k for k in KINDS if k in shapes)] if set(shapes) != set(KINDS) else []), f"s{seed}"]
+    return "_".join(parts)
 
 
 def train_main(argv: list[str] | None = None) -> int:
@@ -27,6 +30,8 @@ def train_main(argv: list[str] | None = None) -> int:
     p.add_argument("--layout", choices=LAYOUTS, default="centred",
                    help="where the first obstacle sits (sim_bridge.obstacles); runs of another than centred are "
                         "named <mode>_o<obstacles>_<layout>_s<seed>")
+    p.add_argument("--shapes", nargs="+", choices=KINDS, default=list(KINDS),
+                   help="obstacle kinds drawn in training (two of them: the unseen-shape test, obstacle_eval --shapes)")
     p.add_argument("--encoder", default=None, help="beta-VAE checkpoint; 'fresh' = untrained; default: shipped")
     p.add_argument("--out", type=Path, default=RUNS)
     p.add_argument("--threads", type=int, default=1)
@@ -49,14 +54,15 @@ def train_main(argv: list[str] | None = None) -> int:
     from policy_node.obstacle.training import EXPLORATION_NOISE, ObstacleTrainConfig, train
     for seed in args.seeds:
         config = ObstacleTrainConfig(mode=args.mode, seed=seed, total_steps=args.steps, n_obstacles=args.obstacles,
-                                     obstacle_layout=args.layout, encoder_weights=args.encoder, threads=args.threads,
+                                     obstacle_layout=args.layout, obstacle_shapes=tuple(args.shapes),
+                                     encoder_weights=args.encoder, threads=args.threads,
                                      exploration_noise=tuple(args.noise or EXPLORATION_NOISE),
                                      eval_every=args.eval_every, eval_episodes=args.eval_episodes,
                                      held_actions=not args.gaussian_only, held_replace=args.held_replace,
                                      held_release=args.held_release, checkpoint_every=args.checkpoint_every,
                                      resume=args.resume,
                                      **({} if args.n_step is None else {"n_steps": args.n_step}))
-        out = args.out / run_name(args.mode, args.obstacles, args.layout, seed)
+        out = args.out / run_name(args.mode, args.obstacles, args.layout, seed, tuple(args.shapes))
         path = train(config, out, command=" ".join(["obstacle_train", *(argv if argv is not None else sys.argv[1:])]))
         print(f"saved {path}")
     return 0
@@ -71,6 +77,8 @@ def eval_main(argv: list[str] | None = None) -> int:
     p.add_argument("--obstacles", type=int, choices=OBSTACLE_COUNTS, default=1)
     p.add_argument("--layout", choices=LAYOUTS, default=None,
                    help="obstacle layout of the episodes (default: each policy's training layout; centred for --baseline)")
+    p.add_argument("--shapes", nargs="+", choices=KINDS, default=None,
+                   help="obstacle kinds of the episodes (default: each policy's training shapes; all for --baseline)")
     p.add_argument("--encoder", default=None)
     p.add_argument("--json", type=Path, default=None)
     p.add_argument("--checkpoint", default="model.zip",
@@ -82,10 +90,11 @@ def eval_main(argv: list[str] | None = None) -> int:
     from policy_node.obstacle.evaluation import evaluate_baseline, evaluate_run
     results = []
     if args.baseline:
-        results.append(evaluate_baseline(args.episodes, args.obstacles, args.encoder, args.layout or "centred"))
+        results.append(evaluate_baseline(args.episodes, args.obstacles, args.encoder, args.layout or "centred",
+                                         tuple(args.shapes or KINDS)))
     for run in args.runs:
         results.extend(evaluate_run(run, args.episodes, args.obstacles, args.encoder, args.checkpoint,
-                                    tuple(args.latent), args.layout))
+                                    tuple(args.latent), args.layout, tuple(args.shapes) if args.shapes else None))
     for r in results:
         print(json.dumps({k: v for k, v in r.items() if k != "episodes"}))
     if args.json:
@@ -126,13 +135,16 @@ def study_main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     p.add_argument("--obstacles", type=int, nargs="+", choices=OBSTACLE_COUNTS, default=[1])
     p.add_argument("--layout", choices=LAYOUTS, default="centred", help="obstacle layout of training and evaluation")
+    p.add_argument("--shapes", nargs="+", choices=KINDS, default=list(KINDS), help="obstacle kinds drawn in training")
+    p.add_argument("--test-shapes", nargs="+", choices=KINDS, default=None,
+                   help="obstacle kinds of the evaluation (default: the training's; the third: the unseen-shape test)")
     p.add_argument("--steps", type=int, default=20_000, help="environment steps per run (60 Hz policy steps)")
     p.add_argument("--episodes", type=int, default=20, help="held-out evaluation episodes per run")
     p.add_argument("--eval-every", type=int, default=10_000)
     p.add_argument("--checkpoint-every", type=int, default=10_000)
     p.add_argument("--encoder", default=None)
     p.add_argument("--runs", type=Path, default=RUNS,
-                   help="runs root: <runs>/<mode>_o<obstacles>_s<seed> (<mode>_o<obstacles>_<layout>_s<seed> off centred)")
+                   help="runs root: <runs>/<run name> (obstacle_train's: <mode>_o<obstacles>[_<layout>][_<shapes>]_s<seed>)")
     p.add_argument("--out", type=Path, default=Path("policy_node/obstacle/results"))
     p.add_argument("--latent", nargs="+", choices=("real", "zero", "shuffled", "fresh"), default=["real", "zero"],
                    help="latent ablations of every final policy (obstacle_eval --latent); real comes first")
@@ -144,13 +156,15 @@ def study_main(argv: list[str] | None = None) -> int:
 
     encoder = ["--encoder", args.encoder] if args.encoder else []
     latents = ["real", *(m for m in args.latent if m != "real")]
-    specs = [RunSpec(name=run_name(mode, n, args.layout, seed), steps=args.steps, trainer="td3",
+    shapes = ["--shapes", *args.shapes] if set(args.shapes) != set(KINDS) else []
+    test_shapes = ["--shapes", *args.test_shapes] if args.test_shapes else []
+    specs = [RunSpec(name=run_name(mode, n, args.layout, seed, tuple(args.shapes)), steps=args.steps, trainer="td3",
                      num_cpus=args.cpus_per_run, num_gpus=args.gpus_per_run,
                      train=("policy_node.obstacle.cli", "train", "--mode", mode, "--seeds", str(seed), "--obstacles",
-                            str(n), "--layout", args.layout, "--out", "{root}", "--eval-every", str(args.eval_every),
-                            "--checkpoint-every", str(args.checkpoint_every), *encoder),
+                            str(n), "--layout", args.layout, *shapes, "--out", "{root}", "--eval-every",
+                            str(args.eval_every), "--checkpoint-every", str(args.checkpoint_every), *encoder),
                      evaluate=("policy_node.obstacle.cli", "eval", "{run}", "--episodes", str(args.episodes),
-                               "--obstacles", str(n), "--json", "{run}/eval.json", *encoder,
+                               "--obstacles", str(n), *test_shapes, "--json", "{run}/eval.json", *encoder,
                                "--latent", *latents))
              for mode in args.modes for n in args.obstacles for seed in args.seeds]
     try:

@@ -85,7 +85,7 @@ class PandaObstacleEnv(gym.Env):
                  render_mode: str | None = None, controller_config: dict | None = None,
                  robot_rate_limit: bool = True,
                  latent_source: Callable[[int], np.ndarray] | None = None,
-                 obstacle_layout: str = "centred") -> None:
+                 obstacle_layout: str = "centred", obstacle_shapes: tuple[str, ...] | None = None) -> None:
         check_rates(policy_hz, control_hz)
         if camera_hz <= 0 or policy_hz % camera_hz:
             raise ValueError(f"camera_hz must divide policy_hz ({policy_hz}), got {camera_hz}")
@@ -99,7 +99,7 @@ class PandaObstacleEnv(gym.Env):
         self.robot_rate_limit = bool(robot_rate_limit)
         self.core = BridgeCore("obstacle", profile=profile, seed=0 if seed is None else int(seed),
                                n_obstacles=n_obstacles, torque_rate_limit=self.robot_rate_limit,
-                               obstacle_layout=obstacle_layout)
+                               obstacle_layout=obstacle_layout, obstacle_shapes=obstacle_shapes)
         self.sim = self.core.sim
         self.controller = make_controller(RMP_SPACE, policy_dt=1.0 / policy_hz, safety=safety,
                                           rmp_baseline=self.baseline, **(controller_config or {}))

@@ -22,6 +22,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from sim_bridge.obstacles import KINDS
+
 EVAL_SEED0 = 1_000_000
 LATENT_MODES = ("real", "zero", "shuffled", "fresh")
 
@@ -90,18 +92,18 @@ def evaluate_with_latents(make_env, act, n_episodes: int, modes: tuple[str, ...]
 
 
 def evaluate_baseline(n_episodes: int = 20, n_obstacles: int = 1, encoder_weights: str | None = None,
-                      obstacle_layout: str = "centred") -> dict:
+                      obstacle_layout: str = "centred", obstacle_shapes: tuple[str, ...] | None = None) -> dict:
     """The RMP goal attractor alone (a = 0): what residual learning starts from."""
     from policy_node.obstacle.env import PandaObstacleEnv
     env = PandaObstacleEnv(n_obstacles=n_obstacles, baseline=True, seed=0, encoder_weights=encoder_weights,
-                           obstacle_layout=obstacle_layout)
+                           obstacle_layout=obstacle_layout, obstacle_shapes=obstacle_shapes)
     try:
         result = run_episodes(env, lambda obs: np.zeros(7), n_episodes)
     finally:
         env.close()
     result.pop("_latents")
     return {"name": "RMP baseline alone (a = 0)", "mode": "baseline", "n_obstacles": n_obstacles,
-            "obstacle_layout": obstacle_layout, **result}
+            "obstacle_layout": obstacle_layout, "obstacle_shapes": list(env.sim.obstacle_shapes), **result}
 
 
 def _policy_settings(run_dir: Path, checkpoint: str) -> dict:
@@ -111,13 +113,14 @@ def _policy_settings(run_dir: Path, checkpoint: str) -> dict:
         config = record["config"]
         return {"baseline": record["baseline"], "encoder": config.get("encoder_weights"),
                 "controller": record.get("controller"), "mode": config["mode"], "seed": config["seed"],
-                "layout": config.get("obstacle_layout", "centred"),
+                "layout": config.get("obstacle_layout", "centred"), "shapes": config.get("obstacle_shapes"),
                 "steps": record["steps"], "policy": run_dir / checkpoint, "checkpoint": checkpoint}
     if (run_dir / "manifest.json").is_file():
         man = json.loads((run_dir / "manifest.json").read_text())
         return {"baseline": man["mode"] == "RPL", "encoder": str(run_dir / man["encoder"]["weights"]),
                 "controller": man["controller"], "mode": man["mode"], "seed": man["training"]["config"]["seed"],
                 "layout": man["training"]["config"].get("obstacle_layout", "centred"),
+                "shapes": man["training"]["config"].get("obstacle_shapes"),
                 "steps": man["training"].get("steps"), "policy": run_dir / man["policy"],
                 "checkpoint": f"shipped ({man['checkpoint']})"}
     raise FileNotFoundError(f"{run_dir} holds neither a training run (train.json) nor a shipped policy (manifest.json)")
@@ -125,9 +128,11 @@ def _policy_settings(run_dir: Path, checkpoint: str) -> dict:
 
 def evaluate_run(run_dir: Path, n_episodes: int = 20, n_obstacles: int = 1,
                  encoder_weights: str | None = None, checkpoint: str = "model.zip",
-                 latents: tuple[str, ...] = ("real",), obstacle_layout: str | None = None) -> list[dict]:
+                 latents: tuple[str, ...] = ("real",), obstacle_layout: str | None = None,
+                 obstacle_shapes: tuple[str, ...] | None = None) -> list[dict]:
     """The deterministic policy of a training run or a shipped policy folder on the held-out episodes,
-    once per latent mode; on its training's obstacle layout unless ``obstacle_layout`` says another."""
+    once per latent mode; on its training's obstacle layout and shapes unless ``obstacle_layout`` or
+    ``obstacle_shapes`` say others (a run trained on two shapes, tested on the third)."""
     from policy_node.obstacle.env import PandaObstacleEnv
     from policy_node.obstacle.store import load_policy
     run_dir = Path(run_dir)
@@ -135,14 +140,16 @@ def evaluate_run(run_dir: Path, n_episodes: int = 20, n_obstacles: int = 1,
     weights = encoder_weights or settings["encoder"]
     model = load_policy(settings["policy"])
     layout = obstacle_layout or settings["layout"]
+    shapes = tuple(obstacle_shapes or settings["shapes"] or KINDS)
 
     def make_env(override: str | None):
         return PandaObstacleEnv(n_obstacles=n_obstacles, baseline=settings["baseline"], seed=0,
                                 encoder_weights=override or weights, controller_config=settings["controller"],
-                                obstacle_layout=layout)
+                                obstacle_layout=layout, obstacle_shapes=shapes)
 
     results = evaluate_with_latents(make_env, lambda obs: model.predict(obs, deterministic=True)[0], n_episodes,
                                     tuple(latents))
     return [{"name": run_dir.name, "checkpoint": settings["checkpoint"], "mode": settings["mode"],
              "seed": settings["seed"], "steps": settings["steps"], "n_obstacles": n_obstacles,
-             "obstacle_layout": layout, **r} for r in results]
+             "obstacle_layout": layout, "obstacle_shapes": list(shapes),
+             "training_shapes": list(settings["shapes"] or KINDS), **r} for r in results]

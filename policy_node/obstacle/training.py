@@ -37,6 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
+from sim_bridge.obstacles import KINDS
+
 TD3_HYPERPARAMETERS = {
     "learning_rate": 1e-3,
     "buffer_size": 300_000,
@@ -90,6 +92,8 @@ class ObstacleTrainConfig:
     total_steps: int = 20_000
     n_obstacles: int = 1
     obstacle_layout: str = "centred"  # where the first obstacle sits (sim_bridge.obstacles.LAYOUTS)
+    # The obstacle kinds drawn (sim_bridge.obstacles.KINDS); two of them: the unseen-shape test.
+    obstacle_shapes: tuple[str, ...] = KINDS
     encoder_weights: str | None = None  # None: the shipped weights if present, else fresh
     threads: int = 1
     learning_starts: int = TD3_HYPERPARAMETERS["learning_starts"]
@@ -110,9 +114,10 @@ class ObstacleTrainConfig:
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise ValueError(f"mode must be RPL or VL, got {self.mode!r}")
-        from sim_bridge.obstacles import LAYOUTS
+        from sim_bridge.obstacles import LAYOUTS, check_shapes
         if self.obstacle_layout not in LAYOUTS:
             raise ValueError(f"obstacle_layout must be one of {', '.join(LAYOUTS)}, got {self.obstacle_layout!r}")
+        self.obstacle_shapes = check_shapes(self.obstacle_shapes)
         if self.total_steps < 1:
             raise ValueError("total_steps must be positive")
         if len(self.exploration_noise) != 2 or not all(0 <= s < 2 for s in self.exploration_noise):
@@ -145,7 +150,8 @@ def zero_output_layer(model) -> None:
 def make_env(config: ObstacleTrainConfig, seed: int):
     from policy_node.obstacle.env import PandaObstacleEnv
     return PandaObstacleEnv(n_obstacles=config.n_obstacles, baseline=MODES[config.mode], seed=seed,
-                            encoder_weights=config.encoder_weights, obstacle_layout=config.obstacle_layout)
+                            encoder_weights=config.encoder_weights, obstacle_layout=config.obstacle_layout,
+                            obstacle_shapes=config.obstacle_shapes)
 
 
 CHECKPOINT = re.compile(r"td3_(\d+)_steps\.zip")

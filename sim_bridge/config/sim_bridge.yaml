@@ -20,6 +20,10 @@ sim_bridge:
     # start-goal segment (centred), beside it to a random side (offset), or beside it and twice the
     # size (offset_large). [one of centred, offset, offset_large]
     obstacle_layout: centred
+    # The obstacle kinds the obstacle task draws from (sim_bridge/obstacles.py); a subset replays
+    # chapter 7's unseen-shape test (a policy trained on two kinds, shown the third). [one of
+    # cuboid, sphere, cylinder, not empty]
+    obstacle_shapes: [cuboid, sphere, cylinder]
     # lockstep: one 1 ms physics step per torque command; realtime: a wall-clock paced 1 kHz loop.
     # [one of lockstep, realtime]
     mode: lockstep
