@@ -51,6 +51,12 @@ def test_the_chapter_7_figures_group_runs_by_mode_over_seeds(tmp_path):
             _fake_run(runs[-1], mode, seed)
     groups = group_runs(runs)
     assert list(groups) == ["RPL, 1 obstacle(s)", "VL, 1 obstacle(s)"]
+    other = tmp_path / "RPL_o1_offset_large_cuboid+sphere_s0"
+    _fake_run(other, "RPL", 0)
+    record = json.loads((other / "train.json").read_text())
+    record["config"] |= {"obstacle_layout": "offset_large", "obstacle_shapes": ["cuboid", "sphere"]}
+    (other / "train.json").write_text(json.dumps(record))
+    assert "RPL, 1 obstacle(s), offset_large, cuboid+sphere" in group_runs([*runs, other])
     assert [len(v) for v in groups.values()] == [2, 2]
     paths = seed_band_pngs(runs, tmp_path)
     assert [p.name for p in paths] == ["training_bands.png", "reward_terms.png"]

@@ -12,6 +12,7 @@ import numpy as np
 
 from policy_node.curves import CURVE_BINS, band
 from policy_node.obstacle.training import TERMS, read_episodes
+from sim_bridge.obstacles import KINDS
 
 WINDOW = 20  # episodes, the thesis's running-mean window
 THESIS = {("RPL", 1): "84 ± 6", ("VL", 1): "39 ± 27", ("RPL", 3): "72"}  # (mode, obstacles): success %
@@ -102,11 +103,16 @@ def write_report(runs: list[Path], out: Path, eval_json: Path | None = None) -> 
 
 
 def group_runs(runs: list[Path]) -> dict[str, list[dict[str, np.ndarray]]]:
-    """Each run's episodes by its (mode, obstacles), labelled "RPL, 1 obstacle(s)"."""
+    """Each run's episodes by what it trained on, labelled "RPL, 1 obstacle(s)" (the layout and the shapes
+    added when not the shipped centred layout and all three kinds)."""
     groups: dict[str, list[dict[str, np.ndarray]]] = {}
     for run in runs:
         config = json.loads((Path(run) / "train.json").read_text())["config"]
         label = f"{config['mode']}, {int(config.get('n_obstacles', 1))} obstacle(s)"
+        if config.get("obstacle_layout", "centred") != "centred":
+            label += f", {config['obstacle_layout']}"
+        if set(config.get("obstacle_shapes") or KINDS) != set(KINDS):
+            label += ", " + "+".join(config["obstacle_shapes"])
         groups.setdefault(label, []).append(read_episodes(run))
     return dict(sorted(groups.items()))
 
