@@ -58,3 +58,17 @@ def test_a_killed_td3_run_resumes_from_its_last_checkpoint(tmp_path):
     assert record["steps"] == 400 and record["resumed_from"] == steps
     rows = [int(r.split(",")[0]) for r in (tmp_path / "episodes.csv").read_text().splitlines()[1:]]
     assert rows == sorted(rows) and rows[0] <= steps  # the episodes before the checkpoint are kept, once
+
+
+def test_a_run_is_not_resumed_with_other_settings_than_its_checkpoints(tmp_path):
+    train(ObstacleTrainConfig(total_steps=200, checkpoint_every=1, **CONFIG), tmp_path)
+    steps = last_checkpoint(tmp_path)
+    state = json.loads((tmp_path / "checkpoints" / f"td3_state_{steps}.json").read_text())
+    assert state["config"]["obstacle_shapes"] == ["cuboid", "sphere", "cylinder"]
+    (tmp_path / "model.zip").unlink()
+    with pytest.raises(ValueError, match=r"obstacle_shapes .* -> \['sphere'\]"):
+        train(ObstacleTrainConfig(total_steps=300, resume=True, obstacle_shapes=("sphere",), **CONFIG), tmp_path)
+    assert last_checkpoint(tmp_path) == steps  # nothing lost
+    # A longer budget is what resuming is for.
+    train(ObstacleTrainConfig(total_steps=300, resume=True, checkpoint_every=0, **CONFIG), tmp_path)
+    assert json.loads((tmp_path / "train.json").read_text())["resumed_from"] == steps

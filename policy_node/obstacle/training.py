@@ -196,6 +196,23 @@ def load_checkpoint(out_dir: Path, env, steps: int | None = None):
     return model, json.loads((folder / f"td3_state_{n}.json").read_text())
 
 
+# What a resumed run may change: its budget and how it is run, not what it learns from.
+RESUME_MAY_CHANGE = ("total_steps", "resume", "threads", "eval_every", "eval_episodes", "checkpoint_every")
+
+
+def check_resumable(saved: dict | None, config: ObstacleTrainConfig, out_dir: Path) -> None:
+    """ValueError naming the settings a resumed run would change against its checkpoint's (a checkpoint
+    written before checkpoints carried their settings passes unchecked)."""
+    if saved is None:
+        return
+    now = json.loads(json.dumps(asdict(config)))  # tuples as the JSON's lists
+    changed = sorted(k for k in set(saved) | set(now)
+                     if k not in RESUME_MAY_CHANGE and saved.get(k) != now.get(k))
+    if changed:
+        raise ValueError(f"{out_dir}: cannot resume with other settings than its checkpoint's: "
+                         + ", ".join(f"{k} {saved.get(k)!r} -> {now.get(k)!r}" for k in changed))
+
+
 def _keep_rows(path: Path, steps: int) -> None:
     """Drop the CSV rows logged after ``steps`` (they are trained again on resume)."""
     lines = path.read_text().splitlines(keepends=True) if path.is_file() else []
@@ -264,7 +281,8 @@ def _callbacks(out_dir: Path, config: ObstacleTrainConfig, noise, validation_env
                 self._bar.set_postfix(ret=f"{self._ret:.1f}", succ20=f"{np.mean(self._recent):.2f}")
                 self._ret, self._len, self._terms = 0.0, 0, dict.fromkeys(TERMS, 0.0)
                 if config.checkpoint_every and self.num_timesteps >= self._next_checkpoint:
-                    save_checkpoint(self.model, out_dir, {"best": self.best, "recent": self._recent})
+                    save_checkpoint(self.model, out_dir, {"best": self.best, "recent": self._recent,
+                                                          "config": asdict(config)})
                     while self._next_checkpoint <= self.num_timesteps:
                         self._next_checkpoint += config.checkpoint_every
             if config.eval_every and self.num_timesteps % config.eval_every == 0:
@@ -312,6 +330,7 @@ def train(config: ObstacleTrainConfig, out_dir: Path, command: str = "") -> Path
     state = None
     if resumed is not None:
         model, state = load_checkpoint(out_dir, env, resumed)
+        check_resumable(state.get("config"), config, out_dir)
         noise = model.action_noise
         _keep_rows(out_dir / "episodes.csv", resumed)
         _keep_rows(out_dir / "evaluations.csv", resumed)
