@@ -7,11 +7,12 @@ evaluate an episode, how to save, and what to do with each episode's and evaluat
 """
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import Any
 
 
-class EpisodeLoop:
+class EpisodeLoop(ABC):
     """Base of a trainer. The subclass sets ``run_dir`` (None: nothing saved), ``writer`` (a
     TensorBoard SummaryWriter or None), ``progress``, ``episodes``, ``next_eval`` and ``evaluations``,
     and defines :attr:`step_count`, :meth:`run_episode`, :meth:`evaluate` and :meth:`save`."""
@@ -26,17 +27,21 @@ class EpisodeLoop:
     step_unit = "step"
 
     @property
+    @abstractmethod
     def step_count(self) -> int:
-        raise NotImplementedError
+        """The steps the budget counts (environment or agent steps)."""
 
+    @abstractmethod
     def run_episode(self) -> dict[str, Any]:
-        raise NotImplementedError
+        """One training episode; its figures for on_episode and the progress bar."""
 
+    @abstractmethod
     def evaluate(self) -> dict[str, Any]:
-        raise NotImplementedError
+        """One scheduled evaluation's figures."""
 
+    @abstractmethod
     def save(self, path: Path) -> None:
-        raise NotImplementedError
+        """A checkpoint a run resumes from."""
 
     def on_episode(self, info: dict[str, Any]) -> None:
         """After each training episode (before any evaluation): ``info`` is run_episode's."""
