@@ -126,17 +126,22 @@ def run_graph(seed: int, steps: int, out: Path, timeout: float, policy_dir: Path
     for a in range(2):
         barrier[a]["pose_lag_misses"] = pose_lag_misses(launcher.log_dir / f"clas_agent_{a}.log")
     total = max(hold) + steps
-    heights, tilts, missing = [], [], 0
+    heights, tilts, sampled, missing = [], [], [], 0
     for k in range(total):
         end = round((k + 1) * STEP_S * 1000)
         sample = poses.get(end)
-        if sample is None:  # best effort: the nearest earlier sample (10 ms apart)
+        sampled.append(math.nan if sample is None else sample[0])
+        if sample is None:  # best effort: the nearest earlier sample (10 ms apart when none was lost before it)
             missing += 1
             earlier = [t for t in poses if t <= end]
             sample = poses[max(earlier)] if earlier else (math.nan, math.nan)
         heights.append(sample[0])
         tilts.append(sample[1])
-    return {"hold_steps": hold, "pot_height": heights, "cos_tilt": tilts, "missing_samples": missing,
+    # pot_height fills a lost sample with an earlier one, for the episode's outcome; a comparison with the
+    # ROS-free twin step by step takes pot_height_sampled, NaN there: an earlier stand-in is another moment
+    # of a moving pot (in a CI run a burst of lost samples put two steps' stand-ins 4 and 24 mm off).
+    return {"hold_steps": hold, "pot_height": heights, "pot_height_sampled": sampled, "cos_tilt": tilts,
+            "missing_samples": missing,
             "actions": actions, "barrier": barrier,
             # Every action applied at the step it was decided for: no barrier timeout, and before the first
             # action exactly the steps before it went on without one (else the ROS-free twin is another episode).
@@ -177,8 +182,8 @@ def pose_lag_misses(log: Path) -> int:
 
 
 def height_difference(graph: list[float], free: list[float]) -> float:
-    """Largest |graph - ROS-free| pot height over the policy steps the observer has a sample of (the
-    first ones may precede its discovery of the bridge: NaN)."""
+    """Largest |graph - ROS-free| pot height over the policy steps the observer has a sample of (NaN where
+    it has none: the first ones may precede its discovery of the bridge, and best-effort samples get lost)."""
     pairs = [(a, b) for a, b in zip(graph, free, strict=True) if math.isfinite(a)]
     if len(pairs) < len(graph) // 2:
         raise RuntimeError(f"only {len(pairs)} of {len(graph)} pot heights observed")
@@ -279,7 +284,7 @@ def main(argv: list[str] | None = None) -> int:
         free = ros_free(seed, args.steps, graph["hold_steps"], args.policy_dir, safety=not args.no_safety_layer)
         result["policy_steps"] = free["policy_steps"]
         window = (max(graph["hold_steps"]), max(graph["hold_steps"]) + args.steps)
-        diff = height_difference(graph["pot_height"], free["pot_height"])
+        diff = height_difference(graph["pot_height_sampled"], free["pot_height"])
         episode = {"seed": seed, "hold_steps": graph["hold_steps"], "graph_wall_s": graph["wall_s"],
                    "on_time": graph["on_time"], "barrier": graph["barrier"], "attempts": attempt,
                    "max_height_diff": diff, "missing_samples": graph["missing_samples"], "actions": graph["actions"],

@@ -257,6 +257,10 @@ for i in range(count):
     wait = t0 + i * 1e-3 - time.monotonic()
     if wait > 0:
         time.sleep(wait)
+    elif wait < -0.005:
+        # Behind (a loaded host): go on at 1 kHz from here rather than catch up in a burst, so that a stall
+        # of s seconds receives at most ~1000 s steps, what the recorder's port is sized for.
+        t0 -= wait
     js.header.stamp.sec, js.header.stamp.nanosec = divmod(i * 1_000_000, 10**9)
     js.position[0] = float(i)
     clock.clock = pose.header.stamp = js.header.stamp
@@ -321,6 +325,8 @@ def test_a_recorder_stopped_for_seconds_loses_nothing_the_nodes_publish(install_
         js = np.sort(reader.joint_states().q[:, 0])
     images = -(-count // 33)
     if transports == "node":
+        lost = count - len(np.unique(js))
+        assert lost == 0, f"{lost} of {count} joint states lost, {stalled_for} published during the stall"
         np.testing.assert_array_equal(js, np.arange(count))
         assert {t: n for t, (_, n) in got.items()} == {
             "/joint_states": count, "/clock": count, "/sim/ground_truth/ee_pose": count,

@@ -97,9 +97,9 @@ def test_the_graph_moves_the_pot_as_the_same_policy_does_without_ros(lift_run):
     heights = np.array(graph["pot_height"])  # NaN where the observer had not discovered the bridge yet
     moved = np.nanmax(heights) - np.nanmin(heights)
     assert moved > 0.02, f"the pot moved {moved:.4f} m only: the episode shows nothing"
-    difference = height_difference(graph["pot_height"], free["pot_height"])
+    difference = height_difference(graph["pot_height_sampled"], free["pot_height"])
     if difference >= HEIGHT_TOLERANCE:  # what a failure needs to be understood (it has happened under CI load)
-        gaps = [round(abs(a - b), 4) for a, b in zip(graph["pot_height"], free["pot_height"], strict=True)]
+        gaps = [round(abs(a - b), 4) for a, b in zip(graph["pot_height_sampled"], free["pot_height"], strict=True)]
         pytest.fail(f"pot heights {difference:.4f} m apart (tolerance {HEIGHT_TOLERANCE} m); per step {gaps}; "
                     f"pose samples missing {graph['missing_samples']}, first actions at steps {graph['hold_steps']}, "
                     f"barrier {graph['barrier']}, logs in {graph['log_dir']}")
