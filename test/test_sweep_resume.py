@@ -16,9 +16,15 @@ pytestmark = pytest.mark.unit
 CONFIG = dict(mode="RPL", learning_starts=50, encoder_weights="fresh", eval_every=0, actor_starts=0)
 
 
-def _update(model) -> list[np.ndarray]:
+def _quiet(model):
+    """A logger that writes nothing (SB3's default makes a /tmp/SB3-<time> folder per learn())."""
     from stable_baselines3.common.logger import Logger
     model.set_logger(Logger(folder=None, output_formats=[]))
+    return model
+
+
+def _update(model) -> list[np.ndarray]:
+    _quiet(model)
     np.random.seed(7)
     torch.manual_seed(7)
     model.train(gradient_steps=1, batch_size=32)
@@ -29,7 +35,7 @@ def test_a_resumed_td3_model_makes_the_same_next_update(tmp_path):
     config = ObstacleTrainConfig(total_steps=120, **CONFIG)
     env = make_env(config, 0)
     model, _ = build_model(config, env)
-    model.learn(total_timesteps=120)
+    _quiet(model).learn(total_timesteps=120)
     save_checkpoint(model, tmp_path, {"best": None, "recent": []})
     assert last_checkpoint(tmp_path) == 120
     resumed, state = load_checkpoint(tmp_path, make_env(config, 0))
