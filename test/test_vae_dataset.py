@@ -65,3 +65,23 @@ def test_invalid_collection_settings_are_rejected():
         ds.CollectionConfig(n_obstacles=(4,))
     with pytest.raises(ValueError):
         ds.CollectionConfig(image_period=1.0, episode_duration=0.5)
+
+
+def test_layouts_take_turns_after_the_counts_and_set_the_first_obstacles_size_range():
+    from sim_bridge import obstacles as ob
+
+    config = ds.CollectionConfig(n_images=40, seed=5, episode_duration=0.08, image_period=0.04,
+                                 n_obstacles=(1,), layouts=("centred", "offset_large"))
+    assert config.scenes() == [(1, "centred"), (1, "offset_large")]
+    data = ds.collect(config, progress=False)
+    assert data.manifest["collection"]["layouts"] == ("centred", "offset_large")
+    ranges = {"cuboid": ob.CUBOID_HALF_RANGE, "sphere": ob.SPHERE_RADIUS_RANGE, "cylinder": ob.CYLINDER_RADIUS_RANGE}
+    firsts = np.arange(0, 40, config.images_per_episode)
+    for k, i in enumerate(firsts):
+        lo, hi = ranges[ob.KINDS[data.obstacle_kind[i, 0]]]
+        size = data.obstacle_size[i, 0, 0]  # half-extent or radius: doubled by offset_large
+        assert (size >= 2 * lo) if k % 2 else (size <= hi), (k, ob.KINDS[data.obstacle_kind[i, 0]], size)
+    with pytest.raises(ValueError, match="layout"):
+        ds.CollectionConfig(layouts=("sideways",))
+    with pytest.raises(ValueError, match="layout"):
+        ds.CollectionConfig(layouts=())

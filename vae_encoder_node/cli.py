@@ -35,7 +35,7 @@ def collect_main(argv: list[str] | None = None) -> int:
     # Headless machines: EGL unless the caller chose another MuJoCo GL backend (before mujoco loads).
     os.environ.setdefault("MUJOCO_GL", "egl")
     from vae_encoder_node.brownian import BrownianConfig
-    from vae_encoder_node.dataset import CollectionConfig
+    from vae_encoder_node.dataset import OBSTACLE_LAYOUTS, CollectionConfig
 
     d, b = CollectionConfig(), BrownianConfig()
     p = argparse.ArgumentParser(prog="vae_collect", description=(
@@ -47,6 +47,8 @@ def collect_main(argv: list[str] | None = None) -> int:
     p.add_argument("--scene", default=d.scene, help="sim scene (obstacle; reach/push for checks)")
     p.add_argument("--n-obstacles", type=int, nargs="+", default=list(d.n_obstacles),
                    help="obstacle counts, used in turn episode by episode")
+    p.add_argument("--layouts", nargs="+", default=list(d.layouts), choices=OBSTACLE_LAYOUTS,
+                   help="layouts of the first obstacle (sim_bridge.obstacles), in turn after the counts")
     p.add_argument("--episode-duration", type=float, default=d.episode_duration, help="s")
     p.add_argument("--image-period", type=float, default=d.image_period, help="s between images")
     p.add_argument("--diffusion", type=float, default=b.diffusion, help="rad/s per sqrt(s)")
@@ -57,7 +59,7 @@ def collect_main(argv: list[str] | None = None) -> int:
     try:
         config = CollectionConfig(
             n_images=a.images, seed=a.seed, scene=a.scene, n_obstacles=tuple(a.n_obstacles),
-            episode_duration=a.episode_duration, image_period=a.image_period,
+            layouts=tuple(a.layouts), episode_duration=a.episode_duration, image_period=a.image_period,
             brownian=BrownianConfig(a.diffusion, a.velocity_fraction, a.start_spread))
     except ValueError as e:
         p.error(str(e))

@@ -20,6 +20,7 @@ import numpy as np
 from vae_encoder_node.brownian import BrownianConfig, BrownianJointVelocity
 from vae_encoder_node.model import IMAGE_SIZE
 from sim_bridge.obstacles import KINDS as OBSTACLE_KINDS
+from sim_bridge.obstacles import LAYOUTS as OBSTACLE_LAYOUTS
 from sim_bridge.obstacles import MAX_OBSTACLES
 
 NO_OBSTACLE = -1
@@ -31,6 +32,9 @@ class CollectionConfig:
     seed: int = 0
     scene: str = "obstacle"
     n_obstacles: tuple[int, ...] = (1, 3)  # episode k uses n_obstacles[k % len]: one and three, as chapter 7
+    # Layouts of the first obstacle (sim_bridge.obstacles), in turn after the counts: episode k uses
+    # scenes()[k % len]. A policy trained on a layout reads a latent of scenes like its own.
+    layouts: tuple[str, ...] = ("centred",)
     episode_duration: float = 0.8  # s; short, so that many obstacle sets appear
     image_period: float = 0.04     # s between images (25 Hz)
     image_size: int = IMAGE_SIZE
@@ -43,6 +47,12 @@ class CollectionConfig:
             raise ValueError("need 0 < image_period <= episode_duration")
         if not self.n_obstacles or any(n not in range(1, MAX_OBSTACLES + 1) for n in self.n_obstacles):
             raise ValueError(f"every n_obstacles must be 1..{MAX_OBSTACLES}, got {self.n_obstacles}")
+        if not self.layouts or any(layout not in OBSTACLE_LAYOUTS for layout in self.layouts):
+            raise ValueError(f"every layout must be one of {', '.join(OBSTACLE_LAYOUTS)}, got {self.layouts}")
+
+    def scenes(self) -> list[tuple[int, str]]:
+        """(obstacle count, layout) of episode k at index k % len: the counts in turn within each layout."""
+        return [(n, layout) for layout in self.layouts for n in self.n_obstacles]
 
     @property
     def images_per_episode(self) -> int:
@@ -93,10 +103,11 @@ def _obstacle_arrays(sim, slots: int) -> tuple[np.ndarray, np.ndarray, np.ndarra
 
 
 def make_sims(config: CollectionConfig) -> list:
-    """One simulation per obstacle count (PandaSim fixes it at construction)."""
+    """One simulation per entry of ``config.scenes()`` (PandaSim fixes count and layout at construction)."""
     from sim_bridge.simulation import PandaSim
     if config.scene == "obstacle":
-        return [PandaSim("obstacle", config.seed, n_obstacles=n) for n in config.n_obstacles]
+        return [PandaSim("obstacle", config.seed, n_obstacles=n, obstacle_layout=layout)
+                for n, layout in config.scenes()]
     return [PandaSim(config.scene, config.seed)]
 
 
