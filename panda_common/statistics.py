@@ -8,3 +8,18 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[f
 
     ci = binomtest(int(successes), int(n)).proportion_ci(confidence_level=confidence, method="wilson")
     return 100.0 * float(ci.low), 100.0 * float(ci.high)
+
+
+def permutation_p_greater(a: list[float], b: list[float]) -> float:
+    """One-sided exact permutation p-value that mean(a) > mean(b), the values exchangeable (e.g. one per
+    seed): the share of all relabellings of a ∪ b whose difference of means is at least the observed one
+    (scipy's, every permutation enumerated). With 3 seeds against 3 it cannot go below 1/20."""
+    import numpy as np
+    from scipy.stats import permutation_test
+
+    def difference(x, y, axis):
+        return np.mean(x, axis=axis) - np.mean(y, axis=axis)
+
+    result = permutation_test((np.asarray(a, float), np.asarray(b, float)), difference, vectorized=True,
+                              permutation_type="independent", alternative="greater", n_resamples=np.inf)
+    return float(result.pvalue)

@@ -1,5 +1,6 @@
 """Training curves (success rate and average episode return over env steps, PNG) and the table:
-a row per run, then mean ± std over the seeds of each (mode, obstacles); markdown, CSV and JSON.
+a row per run, then mean ± std over the seeds of each (mode, obstacles), RPL against VL over seeds (exact
+permutation test) and the latent ablations over seeds; markdown, CSV and JSON.
 Over seeds: Fig. 7.4 (return and success, mean ± std bands per (mode, obstacles)) and Fig. B.1 (the four
 reward terms of Eq. 7.5 summed per episode, the same bands), both from the runs' ``episodes.csv``."""
 from __future__ import annotations
@@ -83,7 +84,8 @@ def write_report(runs: list[Path], out: Path, eval_json: Path | None = None) -> 
         if e["mode"] == "baseline":
             lines.append(f"| {e['name']} | - | 0 | - | - | - | {e['success_rate']:.0f} | {e['collision_rate']:.0f} "
                          f"| {e['near_goal_rate']:.0f} | {e['mean_return']:.1f} | - |")
-    lines += ["", *group_table(rows, by_name), *ablation_table(evals)]
+    lines += ["", *group_table(rows, by_name), *seed_comparison(rows, by_name), *ablation_table(evals),
+              *ablation_over_seeds(evals)]
     with open(out / "results.csv", "w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(["run", "mode", "obstacles", "steps", "episodes", "train_success_last20",
@@ -176,11 +178,51 @@ def group_table(rows: list[dict], evals: dict[str, dict]) -> list[str]:
     groups: dict[tuple[str, int], list[dict]] = {}
     for r in rows:
         groups.setdefault((r["mode"], r["obstacles"]), []).append(r)
-    lines = ["| mode | obstacles | runs | train success, last 20 (%) | eval success (%) | eval collisions (%) "
-             "| thesis success (%) |", "|---|---|---|---|---|---|---|"]
+    lines = ["| mode | obstacles | runs | train success, last 20 (%) | eval success (%) | eval success per run (%) "
+             "| eval collisions (%) | thesis success (%) |", "|---|---|---|---|---|---|---|---|"]
     for (mode, n), runs in sorted(groups.items()):
         ev = [evals.get(r["run"], {}) for r in runs]
+        per_run = ", ".join(f"{e['success_rate']:.0f}" if "success_rate" in e else "-" for e in ev)
         lines.append(f"| {mode} | {n} | {len(runs)} | {_pm([r['train_success_last20'] for r in runs])} "
-                     f"| {_pm([e.get('success_rate', np.nan) for e in ev])} "
+                     f"| {_pm([e.get('success_rate', np.nan) for e in ev])} | {per_run} "
                      f"| {_pm([e.get('collision_rate', np.nan) for e in ev])} | {THESIS.get((mode, n), '-')} |")
+    return lines
+
+
+def seed_comparison(rows: list[dict], evals: dict[str, dict]) -> list[str]:
+    """Markdown lines: RPL against VL per obstacle count, at the level of seeds (the runs' evaluation
+    success rates, exchangeable under no difference): the exact one-sided permutation p-value. Episodes
+    of one policy are not independent draws of the method, so this, not a pooled-episode test, is what
+    says whether the mode matters; it needs two runs of each mode at least."""
+    from panda_common.statistics import permutation_p_greater
+
+    success: dict[tuple[str, int], list[float]] = {}
+    for r in rows:
+        if "success_rate" in evals.get(r["run"], {}):
+            success.setdefault((r["mode"], r["obstacles"]), []).append(evals[r["run"]]["success_rate"])
+    lines = []
+    for n in sorted({k for _, k in success}):
+        rpl, vl = success.get(("RPL", n), []), success.get(("VL", n), [])
+        if len(rpl) >= 2 and len(vl) >= 2:
+            lines.append(f"RPL above VL on {n} obstacle(s), over runs: {np.mean(rpl):.0f} % vs {np.mean(vl):.0f} % "
+                         f"mean eval success ({len(rpl)} vs {len(vl)} runs), exact one-sided permutation "
+                         f"p = {permutation_p_greater(rpl, vl):.3f}.")
+    return ["", *lines] if lines else []
+
+
+def ablation_over_seeds(evals: list[dict]) -> list[str]:
+    """Markdown lines: eval success under each latent, mean ± std over the runs of a (mode, obstacles),
+    where some run was evaluated with another latent than its own."""
+    groups: dict[tuple[str, int, str], list[float]] = {}
+    for e in evals:
+        if e.get("mode") != "baseline":
+            groups.setdefault((e["mode"], int(e.get("n_obstacles", 1)), e.get("latent", "real")), []).append(
+                e["success_rate"])
+    if not any(latent != "real" for _, _, latent in groups) or max(len(v) for v in groups.values()) < 2:
+        return []
+    lines = ["", "Latent ablation over runs (eval success %, mean ± std; per run in brackets):", "",
+             "| mode | obstacles | latent | runs | eval success (%) |", "|---|---|---|---|---|"]
+    for (mode, n, latent), values in sorted(groups.items()):
+        lines.append(f"| {mode} | {n} | {latent} | {len(values)} | {_pm(values)} "
+                     f"({', '.join(f'{v:.0f}' for v in values)}) |")
     return lines
