@@ -105,6 +105,13 @@ def path_frame(start: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndar
     return axis, side, np.cross(side, axis)
 
 
+def path_coordinates(position: np.ndarray, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """``position`` - ``start`` in :func:`path_frame`'s axes: (along, side, up), m."""
+    axis, side, up = path_frame(start, goal)
+    d = np.asarray(position, float) - start
+    return np.array([d @ axis, d @ side, d @ up])
+
+
 def check_shapes(shapes: tuple[str, ...] | list[str]) -> tuple[str, ...]:
     """The obstacle kinds to draw from, checked: a non-empty subset of :data:`KINDS`, in KINDS' order."""
     unknown = sorted(set(shapes) - set(KINDS))

@@ -30,7 +30,7 @@ RIDGE = 1e-2
 
 def episodes(layout: str, n: int) -> tuple[np.ndarray, np.ndarray]:
     """First frames (n, 128, 128, 3) and the first obstacle's (along, side, up) in metres."""
-    from sim_bridge.obstacles import path_frame
+    from sim_bridge.obstacles import path_coordinates
     from sim_bridge.simulation import OBSTACLE_GOAL, PandaSim
 
     sim = PandaSim("obstacle", seed=0, n_obstacles=1, obstacle_layout=layout)
@@ -39,9 +39,7 @@ def episodes(layout: str, n: int) -> tuple[np.ndarray, np.ndarray]:
         for k in range(n):
             sim.reset(seed=FIRST_SEED + k)
             start = sim.tcp_position()  # where the obstacles were sampled from: the arm has not moved
-            axis, side, up = path_frame(start, OBSTACLE_GOAL)
-            d = np.asarray(sim.obstacles()[0]["position"], float) - start
-            coords.append([d @ axis, d @ side, d @ up])
+            coords.append(path_coordinates(sim.obstacles()[0]["position"], start, OBSTACLE_GOAL))
             images.append(sim.render(128, 128))
     finally:
         sim.close()
