@@ -158,21 +158,28 @@ def study_main(argv: list[str] | None = None) -> int:
     latents = ["real", *(m for m in args.latent if m != "real")]
     shapes = ["--shapes", *args.shapes] if set(args.shapes) != set(KINDS) else []
     test_shapes = ["--shapes", *args.test_shapes] if args.test_shapes else []
-    specs = [RunSpec(name=run_name(mode, n, args.layout, seed, tuple(args.shapes)), steps=args.steps, trainer="td3",
-                     num_cpus=args.cpus_per_run, num_gpus=args.gpus_per_run,
-                     train=("policy_node.obstacle.cli", "train", "--mode", mode, "--seeds", str(seed), "--obstacles",
-                            str(n), "--layout", args.layout, *shapes, "--out", "{root}", "--eval-every",
-                            str(args.eval_every), "--checkpoint-every", str(args.checkpoint_every), *encoder),
-                     evaluate=("policy_node.obstacle.cli", "eval", "{run}", "--episodes", str(args.episodes),
-                               "--obstacles", str(n), *test_shapes, "--json", "{run}/eval.json", *encoder,
-                               "--latent", *latents))
-             for mode in args.modes for n in args.obstacles for seed in args.seeds]
+
+    def spec(mode: str, n: int, seed: int) -> RunSpec:
+        return RunSpec(name=run_name(mode, n, args.layout, seed, tuple(args.shapes)), steps=args.steps, trainer="td3",
+                       num_cpus=args.cpus_per_run, num_gpus=args.gpus_per_run,
+                       train=("policy_node.obstacle.cli", "train", "--mode", mode, "--seeds", str(seed), "--obstacles",
+                              str(n), "--layout", args.layout, *shapes, "--out", "{root}", "--eval-every",
+                              str(args.eval_every), "--checkpoint-every", str(args.checkpoint_every), *encoder),
+                       evaluate=("policy_node.obstacle.cli", "eval", "{run}", "--episodes", str(args.episodes),
+                                 "--obstacles", str(n), *test_shapes, "--json", "{run}/eval.json", *encoder,
+                                 "--latent", *latents))
+
+    # Run seed-major, so that a study stopped part-way (a session's end) has every mode of its first seeds;
+    # report mode-major.
+    specs = [spec(mode, n, seed) for seed in args.seeds for n in args.obstacles for mode in args.modes]
+    report_order = [run_name(mode, n, args.layout, seed, tuple(args.shapes))
+                    for mode in args.modes for n in args.obstacles for seed in args.seeds]
     try:
         results = Sweep(specs, args.runs, address=args.ray_address, num_cpus=args.num_cpus).run()
     except ValueError as e:
         p.error(str(e))
     print(summary(results), file=sys.stderr)
-    done = [args.runs / s.name for s in specs if read_record(args.runs / s.name).get("status") == "done"]
+    done = [args.runs / name for name in report_order if read_record(args.runs / name).get("status") == "done"]
     if not done:
         print("obstacle_study: no run finished; nothing to report", file=sys.stderr)
         return 1
