@@ -26,6 +26,7 @@ import time
 from io import StringIO
 from pathlib import Path
 from collections.abc import Sequence
+from typing import Any
 
 from rosbags.interfaces import Connection, ConnectionExtRosbag2, Qos
 from rosbags.rosbag2 import StoragePlugin, Writer
@@ -127,7 +128,7 @@ class DurableWriter:
         self._writer.write(connection, timestamp_ns, data)
         self._dirty = True
 
-    def serialize_and_write(self, connection: Connection, timestamp_ns: int, msg) -> None:
+    def serialize_and_write(self, connection: Connection, timestamp_ns: int, msg: Any) -> None:
         """For bags written from Python objects (not the recorder's hot path)."""
         self.write(connection, timestamp_ns, self._store.serialize_cdr(msg, connection.msgtype))
 

@@ -5,8 +5,12 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from controller_node.config import ControllerConfig
 
 USAGE = """usage: bag_metrics BAG [BAG ...] --action-space NAME [--replay-profile nominal]
                    [--policy-dt 0.016667] [--controller-params FILE] [--task reach|push]
@@ -55,7 +59,7 @@ def controller_parameters(path: Path, node: str | None = None) -> tuple[dict, fl
     return overrides, (float(dt) if dt is not None else None)
 
 
-def controller_config_of_run(log_dir: Path):
+def controller_config_of_run(log_dir: Path) -> ControllerConfig:
     """The controller settings a graph run used: its merged params file (the policy's, see graph_profiles)."""
     from controller_node.config import ControllerConfig
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from rosbags.rosbag2 import Reader
@@ -54,7 +55,7 @@ class TruncatedBagError(BagError):
     pass
 
 
-def _stamp(header) -> float:
+def _stamp(header: Any) -> float:
     return stamp_s(header.stamp)
 
 
@@ -157,7 +158,7 @@ class Episode:
         start_ms = round(float(self.actions.t[0]) * PHYSICS_HZ)
         t_end = (start_ms + boundary(steps, policy_hz)) / PHYSICS_HZ
 
-        def upto(stream):
+        def upto(stream: JointStates | ControllerStates | Positions | None):
             return None if stream is None else stream.select(stream.t <= t_end + 1e-9)
 
         actions = self.actions.select(self.actions.t < t_end - 1e-9)
@@ -285,7 +286,7 @@ class BagReader:
     def positions(self, topic: str) -> Positions:
         msgs = self.messages(topic)
 
-        def xyz(m) -> list[float]:
+        def xyz(m: Any) -> list[float]:
             p = m.pose.position if hasattr(m, "pose") else m.point
             return [p.x, p.y, p.z]
         return Positions(np.array([_stamp(m.header) for _, m in msgs]), np.array([t for t, _ in msgs]),

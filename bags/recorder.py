@@ -9,9 +9,13 @@ from __future__ import annotations
 import dataclasses
 import time
 from functools import partial
+from typing import TYPE_CHECKING
 
 from panda_common.node_runner import run_node
 from panda_common.parameters import schema_for
+
+if TYPE_CHECKING:
+    from rosbags.interfaces import Connection
 
 USAGE = schema_for("bag_recorder").usage("""usage: bag_recorder [--help] [--ros-args --params-file bags/config/bag_recorder.yaml] [-p output:=DIR]
 
@@ -98,7 +102,7 @@ def _node_class():
                 cls, topic, partial(self._on_message, connection), qos, raw=True)
             self.get_logger().info(f"recording {topic} ({type_name}, {qos.reliability.name.lower()})")
 
-        def _on_message(self, connection, data: bytes) -> None:
+        def _on_message(self, connection: Connection, data: bytes) -> None:
             stamp = self.get_clock().now().nanoseconds if self.use_sim_time else time.time_ns()
             self.writer.write(connection, stamp, data)
 

@@ -12,11 +12,17 @@ from __future__ import annotations
 import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
+from typing import TYPE_CHECKING
 
 from panda_common.messages import set_stamp
 from panda_common.node_runner import run_node
 from panda_common.parameters import ParameterError, schema_for
+
+if TYPE_CHECKING:
+    import threading
+
+    from rclpy.node import Node
 
 SCHEMA = schema_for("bag_replay")
 _DEFAULTS = SCHEMA.defaults()
@@ -63,7 +69,7 @@ class Scheduled:
     data: bytes
 
 
-def schedule(messages, rate: float) -> Iterator[Scheduled]:
+def schedule(messages: Iterable[tuple[str, int, bytes]], rate: float) -> Iterator[Scheduled]:
     """(topic, bag ns, bytes) in receive order -> publication times relative to the first message.
 
     Lazy: a bag of camera images is streamed, never held in memory."""
@@ -94,7 +100,7 @@ def _make_node():
     return node
 
 
-def _replay(node, stop) -> None:
+def _replay(node: Node, stop: threading.Event) -> None:
     """Publish the bag once (or until ``stop``), then let reliable subscribers take the last messages."""
     from rosbags.rosbag2 import Reader
 

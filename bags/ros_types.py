@@ -9,16 +9,21 @@ reliable; transient local only if every publisher is.
 from __future__ import annotations
 
 import importlib
+from typing import TYPE_CHECKING
 
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
 from panda_common import topics
 
+if TYPE_CHECKING:
+    from rclpy.duration import Duration
+    from rclpy.qos import QoSProfile
+
 KNOWN_TOPICS = {t.name: t for t in topics.ALL_TOPICS}
 INFINITE_SEC, INFINITE_NSEC = 2147483647, 4294967295  # rmw's "infinite" duration, as rosbag2 writes it
 
 
-def message_class(type_name: str):
+def message_class(type_name: str) -> type:
     """``pkg/msg/Name`` -> the rosidl Python class (ImportError/AttributeError if not installed)."""
     parts = type_name.split("/")
     if len(parts) != 3 or parts[1] != "msg":
@@ -27,7 +32,7 @@ def message_class(type_name: str):
     return getattr(module, parts[2])
 
 
-def subscription_qos(topic: str, offered: list, depth: int):
+def subscription_qos(topic: str, offered: list, depth: int) -> QoSProfile:
     """rclpy QoSProfile for recording ``topic`` given its publishers' offered QoS profiles."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     if topic in KNOWN_TOPICS:
@@ -45,7 +50,7 @@ def subscription_qos(topic: str, offered: list, depth: int):
                       durability=durability)
 
 
-def publisher_qos(topic: str, recorded: list[Qos]):
+def publisher_qos(topic: str, recorded: list[Qos]) -> QoSProfile:
     """rclpy QoSProfile for replaying ``topic``: the graph's, else the first one recorded."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     if topic in KNOWN_TOPICS:
@@ -62,7 +67,7 @@ def publisher_qos(topic: str, recorded: list[Qos]):
                       durability=DurabilityPolicy.VOLATILE)
 
 
-def _qos_time(duration) -> QosTime:
+def _qos_time(duration: Duration) -> QosTime:
     ns = int(duration.nanoseconds)
     sec, nsec = divmod(ns, 10**9)
     if sec >= INFINITE_SEC:
@@ -70,7 +75,7 @@ def _qos_time(duration) -> QosTime:
     return QosTime(sec, nsec)
 
 
-def offered_qos(endpoint_qos) -> Qos:
+def offered_qos(endpoint_qos: QoSProfile) -> Qos:
     """rclpy QoSProfile of a publisher -> the rosbags Qos written into the bag's metadata."""
     return Qos(history=QosHistory(int(endpoint_qos.history)), depth=int(endpoint_qos.depth),
                reliability=QosReliability(int(endpoint_qos.reliability)),

@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
@@ -30,6 +31,9 @@ from bags.typestore import typestore
 from controller_node.spaces import action_dim, make_controller
 from panda_common import panda_limits, topics
 from sim_bridge.bridge_core import BridgeCore
+
+if TYPE_CHECKING:
+    from rosbags.typesys.store import Typestore
 
 RECEIVE_DELAY_NS = 200_000
 BAG_EPOCH_NS = 1_700_000_000 * 10**9  # receive times start here (a wall-clock-like origin)
@@ -56,7 +60,7 @@ def sinusoid_with_noise(dim: int, seed: int, amplitude: float = 0.3, noise: floa
     return action
 
 
-def _time(store, ns: int):
+def _time(store: Typestore, ns: int):
     sec, nanosec = divmod(int(ns), 10**9)
     return store.types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec)
 
@@ -95,17 +99,17 @@ def record_scripted_episode(path: Path | str, action_space: str = "JV", profile:
                 continue
             conns[topic.name] = bag.add_connection(topic.name, topic.type)
 
-        def put(topic: topics.Topic, stamp_ns: int, msg) -> None:
+        def put(topic: topics.Topic, stamp_ns: int, msg: Any) -> None:
             if topic.name in conns:
                 bag.serialize_and_write(conns[topic.name], BAG_EPOCH_NS + stamp_ns + RECEIVE_DELAY_NS, msg)
 
         def header(ns: int, frame: str = ""):
             return T["std_msgs/msg/Header"](stamp=_time(store, ns), frame_id=frame)
 
-        def point(xyz):
+        def point(xyz: np.ndarray):
             return T["geometry_msgs/msg/Point"](x=float(xyz[0]), y=float(xyz[1]), z=float(xyz[2]))
 
-        def pose(ns: int, xyz, quat_wxyz):
+        def pose(ns: int, xyz: np.ndarray, quat_wxyz: np.ndarray):
             q = T["geometry_msgs/msg/Quaternion"](w=float(quat_wxyz[0]), x=float(quat_wxyz[1]),
                                                   y=float(quat_wxyz[2]), z=float(quat_wxyz[3]))
             return T["geometry_msgs/msg/PoseStamped"](

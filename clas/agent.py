@@ -117,7 +117,7 @@ class ClasAgent:
         return torch.load(path, map_location="cpu", weights_only=True)
 
     # -- observations -----------------------------------------------------------------------------------
-    def agent_observation(self, q, qd, q_pose=None) -> np.ndarray:
+    def agent_observation(self, q: np.ndarray, qd: np.ndarray, q_pose: np.ndarray | None = None) -> np.ndarray:
         """o_i = [q, qd, TCP position, TCP quaternion] (float32), as :class:`clas.envs.MultiPandaLiftEnv`'s.
 
         ``q_pose``: the joint position the TCP pose is computed from, default q. The environment reads
@@ -134,7 +134,7 @@ class ClasAgent:
         return np.concatenate([q, qd, position, quat]).astype(np.float32)
 
     @staticmethod
-    def central_observation(position, quat) -> np.ndarray:
+    def central_observation(position: np.ndarray, quat: np.ndarray) -> np.ndarray:
         """o_c = [pot position, pot quaternion w x y z with w >= 0] (float32)."""
         position = np.asarray(position, dtype=float).reshape(-1)
         quat = np.asarray(quat, dtype=float).reshape(-1)
@@ -161,5 +161,5 @@ class ClasAgent:
             v_i, v_c = self.policy(o_i).mode, self.central(o_c).mode
             return self.decoder(o_i, o_c, v_i, v_c).mode[0].numpy().astype(np.float32)
 
-    def act_on_state(self, q, qd, pot_position, pot_quat) -> np.ndarray:
+    def act_on_state(self, q: np.ndarray, qd: np.ndarray, pot_position: np.ndarray, pot_quat: np.ndarray) -> np.ndarray:
         return self.act(self.agent_observation(q, qd), self.central_observation(pot_position, pot_quat))

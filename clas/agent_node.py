@@ -18,8 +18,13 @@ from __future__ import annotations
 import sys
 import threading
 import time
+from typing import TYPE_CHECKING, Any
 
 from panda_common.parameters import ParameterError, schema_for
+
+if TYPE_CHECKING:
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
 
 SCHEMA = schema_for("clas_agent")
 USAGE = SCHEMA.usage("""usage: clas_agent [--help] [--ros-args --params-file clas/config/clas_agent.yaml -p agent:=0]
@@ -217,11 +222,11 @@ def main(argv: list[str] | None = None) -> int:
     from panda_common.hot_path import SWITCH_INTERVAL
     from panda_common.node_runner import run_node
 
-    def executor_for(node):
+    def executor_for(node: Node) -> SingleThreadedExecutor:
         from rclpy.executors import SingleThreadedExecutor
         return SingleThreadedExecutor()
 
-    def on_exit(node) -> None:
+    def on_exit(node: Any) -> None:
         node.stop()
         print(f"[clas_agent] agent {node.agent.agent}: published {node.published} actions ({node.resent} resent while "
               f"the sim waited at their step), dropped {node.dropped} "

@@ -111,14 +111,15 @@ class DeployedLiftEnv(gym.Env):
         self.observation_space, self.action_space = lift_spaces(self.n_arms)
         self._steps = 0
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         super().reset(seed=seed)
         # The bridge's reset of that seed; without one, a seed drawn from the environment's generator.
         self.lift.reset(int(seed) if seed is not None else int(self.np_random.integers(2**31)))
         self._steps = 0
         return self._observation(), self._info()
 
-    def step(self, action: np.ndarray):
+    def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         a = checked_action(action, self.action_space)
         for i, arm_action in enumerate(a.reshape(self.n_arms, AGENT_ACTION_DIM)):
             self.lift.act(i, arm_action)

@@ -157,14 +157,15 @@ class MultiPandaLiftEnv(gym.Env):
         self._renderer: mujoco.Renderer | None = None
 
     # -- state --------------------------------------------------------------------------------------
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         super().reset(seed=seed)
         # The one reset of the scene, shared with the sim bridge's (sim_bridge.lift_sim): same seed, same state.
         reset_lift(self.model, self.data, self.layout, self.np_random, self.init_noise)
         self._steps = 0
         return self._observation(), self._info(unstable=False)
 
-    def step(self, action: np.ndarray):
+    def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         a = checked_action(action, self.action_space)
         d = self.data
         d.ctrl[self._actuators] = a * self._qd_max

@@ -226,7 +226,7 @@ class ActionSpaceController:
         self.torque_limiter.reset()
 
     # --- policy step -------------------------------------------------------------
-    def set_action(self, action, q: np.ndarray, qd: np.ndarray) -> None:
+    def set_action(self, action: np.ndarray, q: np.ndarray, qd: np.ndarray) -> None:
         """Take the policy's action at the start of a policy step (state measured now)."""
         a = np.asarray(action, dtype=float).reshape(-1)
         if a.size != self.dim:
@@ -378,7 +378,7 @@ class ActionSpaceController:
         return self.metrics.episode()
 
     @staticmethod
-    def _state(q, qd) -> tuple[np.ndarray, np.ndarray]:
+    def _state(q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         q = np.asarray(q, dtype=float).reshape(-1)
         qd = np.asarray(qd, dtype=float).reshape(-1)
         if q.size != N or qd.size != N:

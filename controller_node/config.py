@@ -2,11 +2,15 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from panda_common.parameters import schema_for
 from panda_common.robot_models import MODELS, RobotLimits, limits_for
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 # The controller node's parameter schema holds the defaults: libfranka's joint impedance example
 # (examples/joint_impedance_control.cpp) for the gains, and for the Cartesian position space a box
@@ -19,7 +23,7 @@ DEFAULT_WORKSPACE_LOW = tuple(_DEFAULTS["workspace_low"])  # m
 DEFAULT_WORKSPACE_HIGH = tuple(_DEFAULTS["workspace_high"])  # m
 
 
-def _vec(value, n: int, name: str) -> np.ndarray:
+def _vec(value: ArrayLike, n: int, name: str) -> np.ndarray:
     arr = np.array(value, dtype=float).reshape(-1)
     if arr.size == 1:
         arr = np.full(n, float(arr[0]))

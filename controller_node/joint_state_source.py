@@ -56,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
         msg.effort = sim.tau_measured.tolist()
         pub.publish(msg)
 
-    def on_torque(cmd) -> None:
+    def on_torque(cmd: JointTorqueCommand) -> None:
         tau = np.asarray(cmd.effort, dtype=float)
         if tau.shape != (panda_limits.N_JOINTS,) or not np.all(np.isfinite(tau)):
             node.get_logger().error("torque command rejected: need 7 finite efforts")
@@ -67,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
             state["steps"] += 1
             publish()
 
-    def on_pause(flag) -> None:
+    def on_pause(flag: Bool) -> None:
         state["paused"] = bool(flag.data)
         node.get_logger().info(f"paused={state['paused']}")
 

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -24,6 +26,9 @@ from controller_node.spaces import CONTROLLER_SPACES, RMP_SPACE, make_controller
 from controller_node.config import ControllerConfig
 from controller_node.metrics import StepMetrics
 from panda_common import panda_limits
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 MODES = ("lockstep", "realtime")
 
@@ -89,7 +94,8 @@ class ControlLoop:
         self._goal: np.ndarray | None = None  # RMP: the attractor goal, applied at (and after) the first tick
 
     # --- inputs ------------------------------------------------------------------
-    def joint_state(self, names, position, velocity, wall_time: float) -> str | None:
+    def joint_state(self, names: Sequence[str], position: np.ndarray, velocity: np.ndarray,
+                    wall_time: float) -> str | None:
         """Take one /joint_states message; returns why it was rejected, or None."""
         position = np.asarray(position, dtype=float)
         velocity = np.asarray(velocity, dtype=float)
@@ -113,7 +119,7 @@ class ControlLoop:
         self._q, self._qd, self._state_time = position, velocity, wall_time
         return None
 
-    def action(self, action_space: str, data, clock: float) -> str | None:
+    def action(self, action_space: str, data: ArrayLike, clock: float) -> str | None:
         """Take one policy action (``clock``: see :meth:`tick`); returns why it was rejected, or None."""
         expected = self.controller.name
         data = np.asarray(data, dtype=float).reshape(-1)
@@ -136,7 +142,7 @@ class ControlLoop:
         """The RMP space's goal attractor takes a TCP goal (:meth:`goal`)."""
         return self.controller.name == RMP_SPACE
 
-    def goal(self, position) -> str | None:
+    def goal(self, position: ArrayLike) -> str | None:
         """Take the RMP attractor's TCP goal (m, world frame); returns why it was rejected, or None."""
         if not self.needs_goal:
             return f"goal rejected: the {self.controller.name} space takes no goal"

@@ -19,6 +19,7 @@ import dataclasses
 import sys
 import threading
 import time
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -28,6 +29,9 @@ from controller_node.policy_barrier import PolicyBarrier
 from panda_common import panda_limits, sim_clock, topics
 from panda_common.messages import set_stamp, stamp_ns, stamp_s
 from panda_common.parameters import schema_for
+
+if TYPE_CHECKING:
+    from rclpy.node import Node
 
 SCHEMA = schema_for("controller")
 USAGE = SCHEMA.usage("""usage: controller [--help] [--ros-args --params-file controller.yaml -p name:=value ...]
@@ -70,7 +74,7 @@ def settings_from_parameters(values: dict) -> tuple[LoopSettings, int]:
     return settings, divider
 
 
-def _make_node(rclpy_node_cls):
+def _make_node(rclpy_node_cls: type[Node]):
     from geometry_msgs.msg import PointStamped
     from msg_defs.msg import ControllerState, JointTorqueCommand, PolicyAction
     from sensor_msgs.msg import JointState
@@ -186,11 +190,11 @@ def _make_node(rclpy_node_cls):
                 self._state_stamp = stamp
             self._tick()
 
-        def _on_action(self, msg) -> None:
+        def _on_action(self, msg: PolicyAction) -> None:
             with self.lock:
                 self._take_action(msg)
 
-        def _take_action(self, msg) -> None:
+        def _take_action(self, msg: PolicyAction) -> None:
             key = (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.seq, msg.action_space, tuple(msg.data))
             if self.lockstep and key == self._last_action:
                 # In lockstep a policy resends its action while the sim waits at the step it was for (its first
@@ -206,11 +210,11 @@ def _make_node(rclpy_node_cls):
             elif self.barrier is not None and self.barrier.action(stamp_s(msg.header.stamp)):
                 self._release()
 
-        def _on_goal(self, msg) -> None:
+        def _on_goal(self, msg: PointStamped) -> None:
             with self.lock:
                 self._take_goal(msg)
 
-        def _take_goal(self, msg) -> None:
+        def _take_goal(self, msg: PointStamped) -> None:
             if msg.header.frame_id not in ("", topics.WORLD_FRAME):
                 error = f"goal rejected: frame {msg.header.frame_id!r}, expected {topics.WORLD_FRAME!r}"
             else:
@@ -327,7 +331,7 @@ def main(argv: list[str] | None = None) -> int:
     from panda_common.node_runner import run_node
     # Any construction error is a configuration error: the schema's and the settings' checks
     # raise ValueError with the one-line reason.
-    def on_exit(node) -> None:
+    def on_exit(node: Any) -> None:
         node.stop()
         barrier = node.barrier
         print(f"[controller] {node.loop.ticks} ticks" + (f" ({node.late_ticks} late)" if not node.lockstep else "")

@@ -28,6 +28,8 @@ import json
 import shlex
 import sys
 from pathlib import Path
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -36,6 +38,9 @@ from cure.config import ACTION_REPEAT, PRESETS, SRL_MODELS, CureConfig
 from cure.envs import PixelEnv
 from cure.learner import Learner
 from cure.train import CHECKPOINT, MODEL, build_config, build_parser, setup_torch
+
+if TYPE_CHECKING:
+    from policy_node.sweep import RunSpec
 
 POLICIES = ("random", "sac_ae", "cure")
 STATS = ("min", "mean", "max")
@@ -64,7 +69,8 @@ def load_learner(run_dir: Path) -> tuple[CureConfig, Learner]:
     return config, learner
 
 
-def rollout_observations(config: CureConfig, policy, episodes: int, seed: int) -> list[np.ndarray]:
+def rollout_observations(config: CureConfig, policy: Callable[[np.ndarray, np.random.Generator, PixelEnv], np.ndarray],
+                         episodes: int, seed: int) -> list[np.ndarray]:
     """Per episode, the observations (uint8, stacked) the policy reaches after each of its actions."""
     env, rng = PixelEnv(config, seed=seed), np.random.default_rng(seed)
     out = []
@@ -233,7 +239,7 @@ def study_specs(a: argparse.Namespace) -> list:
             for task in a.tasks for seed in a.seeds for key, (name, extra) in RUNS.items()]
 
 
-def spec_config(spec) -> CureConfig:
+def spec_config(spec: RunSpec) -> CureConfig:
     """The configuration cure.train builds from a run's command (with the budget the sweep adds)."""
     return build_config(build_parser().parse_args([*spec.train[1:], "--steps", str(spec.steps)]))
 

@@ -30,10 +30,14 @@ import threading
 import time
 from dataclasses import dataclass, field
 from enum import StrEnum
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from panda_common.robot_models import RobotLimits
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 try:
     import franky
@@ -94,7 +98,7 @@ class Status:
     counters: Counters = field(default_factory=Counters)
 
 
-def check_torque(effort, limits: RobotLimits) -> tuple[np.ndarray | None, str | None]:
+def check_torque(effort: ArrayLike, limits: RobotLimits) -> tuple[np.ndarray | None, str | None]:
     """(torques, None) for a valid command, else (None, why not): ``limits.n_joints`` finite values,
     each within ``limits.tau_max`` (the robot would stop with a reflex beyond them)."""
     try:
@@ -113,7 +117,7 @@ def check_torque(effort, limits: RobotLimits) -> tuple[np.ndarray | None, str | 
     return tau, None
 
 
-def _seconds(duration) -> float:
+def _seconds(duration: franky.Duration | float) -> float:
     """A franky ``Duration`` (or a number of seconds) in seconds."""
     if isinstance(duration, (int, float)):
         return float(duration)
@@ -130,7 +134,7 @@ class FrankaCore:
     """One franky Robot, its torque loop and the states above; thread-safe (see the node)."""
 
     def __init__(self, robot_ip: str, realtime_config: str, limits: RobotLimits, watchdog_period: float,
-                 start_posture, reset_dynamics_factor: float = 0.1, reset_timeout: float = 30.0,
+                 start_posture: ArrayLike, reset_dynamics_factor: float = 0.1, reset_timeout: float = 30.0,
                  torque_ramp: float = 1.0) -> None:
         if not robot_ip:
             raise ValueError("robot_ip must not be empty")
@@ -200,7 +204,7 @@ class FrankaCore:
         return self._state
 
     # --- commands ---------------------------------------------------------------------------
-    def submit(self, effort) -> tuple[str | None, list[Event]]:
+    def submit(self, effort: ArrayLike) -> tuple[str | None, list[Event]]:
         """Take one torque command: (None, events) if applied, else (why not, events)."""
         tau, reason = check_torque(effort, self.limits)
         with self._lock:

@@ -13,10 +13,15 @@ import dataclasses
 import sys
 import threading
 import time
+from typing import TYPE_CHECKING
 
 from panda_common.hot_path import SWITCH_INTERVAL
 from panda_common.node_runner import run_node
 from panda_common.parameters import schema_for
+
+if TYPE_CHECKING:
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
 
 USAGE = schema_for("franka_bridge").usage("""usage: franka_bridge [--help] [--ros-args --params-file franka_bridge/config/franka_bridge.yaml]
 
@@ -32,7 +37,7 @@ recover service clears.
 
 
 def main(args: list[str] | None = None) -> int:
-    def single_threaded(node):
+    def single_threaded(node: Node) -> SingleThreadedExecutor:
         from rclpy.executors import SingleThreadedExecutor
         return SingleThreadedExecutor()
 
@@ -93,7 +98,7 @@ def _node_class():
             self._threads: list[threading.Thread] = []
             self.published = 0
 
-        def _pub(self, topic):
+        def _pub(self, topic: topics.Topic):
             from sensor_msgs.msg import JointState
             return self.create_publisher(JointState, topic.name, topics.qos_for(topic))
 
@@ -138,7 +143,7 @@ def _node_class():
             self._log_rejection(f"malformed message: {error}")
             self._report([Event("rejected_command", f"malformed: {error}")])
 
-        def _on_command(self, msg) -> None:
+        def _on_command(self, msg: raw_cdr.JointTorqueCommandFields) -> None:
             reason, events = self.core.submit(msg.effort)
             self._report(events)
             if reason is None:
@@ -252,7 +257,7 @@ def _node_class():
                 self.pub_event.publish(msg)
 
         # --- services -----------------------------------------------------------------------------
-        def _on_reset(self, request, response):
+        def _on_reset(self, request: ResetEpisode.Request, response: ResetEpisode.Response) -> ResetEpisode.Response:
             if request.task:
                 response.success = False
                 response.message = f"a real robot has no scenes: task must be empty, got {request.task!r}"
@@ -265,7 +270,7 @@ def _node_class():
                 self.get_logger().error(f"reset failed: {message}")
             return response
 
-        def _on_recover(self, request, response):
+        def _on_recover(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
             ok, message, events = self.core.recover()
             self._report(events)
             response.success, response.message = ok, message

@@ -18,8 +18,14 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 from panda_bringup.study import EPISODE_STEPS, POLICY_HZ
 from panda_common.paths import work_dir
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from bags.reader import Episode, Positions
 
 ROOT = work_dir()
 
@@ -41,7 +47,7 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
-def _run_graph(args, out: Path, bag: Path) -> None:
+def _run_graph(args: argparse.Namespace, out: Path, bag: Path) -> None:
     from panda_bringup.graph_episode import run_graph_episode
     from panda_bringup.graph_profiles import default_params_file, load_params
 
@@ -111,7 +117,7 @@ def evaluate(bag: Path, seed: int, out: Path, episode_s: float = EPISODE_S) -> d
             "tracker_error_cm": tracker_error_cm(tracked, episode.box, actions[0], actions[-1])}
 
 
-def tracker_error_cm(tracked, box, t0: float, t1: float) -> dict | None:
+def tracker_error_cm(tracked: Positions | None, box: Positions | None, t0: float, t1: float) -> dict | None:
     """THOR's box estimates against the true box (both ``bags.reader.Positions``) on the table plane,
     over [t0, t1] of sim time: median and 95th percentile in cm, and how many estimates; None
     without any."""
@@ -128,7 +134,7 @@ def tracker_error_cm(tracked, box, t0: float, t1: float) -> dict | None:
     return {"median": float(np.median(error)), "p95": float(np.percentile(error, 95)), "estimates": int(len(error))}
 
 
-def _plot(episode, q_replay, png: Path, tracked) -> None:
+def _plot(episode: Episode, q_replay: np.ndarray, png: Path, tracked: Positions | None) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

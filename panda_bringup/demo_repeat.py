@@ -116,7 +116,7 @@ def summarise(rows: list[dict]) -> dict:
 
 
 def markdown(rows: list[dict], summary: dict, title: str) -> str:
-    def f(v, digits: int = 2) -> str:
+    def f(v: object, digits: int = 2) -> str:
         if v is None:
             return "–"
         if isinstance(v, bool):

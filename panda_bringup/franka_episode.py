@@ -30,9 +30,12 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from panda_common.paths import data_path, work_dir
+
+if TYPE_CHECKING:
+    from bags.reader import Episode
 
 PROFILE = "reach_franky"
 RESULTS = data_path("franka_bridge", "results")
@@ -140,7 +143,7 @@ def run_franka_episode(params: dict[str, Any], out: Path, bag: Path, seed: int, 
     node = observer.node
     seen: dict[str, Any] = {"first_action": None, "actions": 0, "status": None, "events": []}
 
-    def on_action(msg) -> None:
+    def on_action(msg: PolicyAction) -> None:
         seen["actions"] += 1
         if seen["first_action"] is None:
             seen["first_action"] = time.monotonic()
@@ -221,7 +224,7 @@ def bag_figures(bag: Path, params_file: Path, seed: int, steps: int = 200, polic
             "max_state_gap_ms": float(gaps.max() * 1e3) if gaps.size else 0.0, "safety_layer": safety}
 
 
-def on_robot_time(ep, status: list[tuple[float, float]]):
+def on_robot_time(ep: Episode, status: list[tuple[float, float]]) -> Episode:
     """The episode with every stamp (wall time) mapped to the robot's clock, libfranka's
     ``RobotState.time`` that franka_bridge reports in /sim/status (10 Hz; linear in between): the policy
     steps, the replay and the gaps are then measured in the time the robot itself ran."""

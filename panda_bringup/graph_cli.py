@@ -6,8 +6,9 @@ import os
 import sys
 import time
 from pathlib import Path
+from collections.abc import Callable
 
-from panda_bringup.graph_launcher import ON_EXIT_POLICIES
+from panda_bringup.graph_launcher import ON_EXIT_POLICIES, GraphLauncher
 from panda_bringup.graph_profiles import PROFILES, SIM_PROFILES
 from panda_common.paths import executable, work_dir
 
@@ -38,7 +39,7 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
-def build_launcher(args: argparse.Namespace, echo=print):
+def build_launcher(args: argparse.Namespace, echo: Callable[[str], None] | None = print) -> GraphLauncher:
     """The launcher of a parsed command line (the merged params written into its log dir)."""
     from panda_bringup.graph_launcher import GraphLauncher, NodeSpec
     from panda_bringup.graph_profiles import (default_params_file, load_params, profile_by_name, run_params,

@@ -81,7 +81,7 @@ def run_graph(seed: int, steps: int, out: Path, timeout: float, policy_dir: Path
     inspected: Any = None
     state = {"now": 0.0}
 
-    def on_pose(msg) -> None:
+    def on_pose(msg: PoseStamped) -> None:
         ms = round(stamp_s(msg.header.stamp) * 1000)
         o = msg.pose.orientation
         poses[ms] = (msg.pose.position.z, _tilt_cos(o.w, o.x, o.y, o.z))
@@ -89,7 +89,7 @@ def run_graph(seed: int, steps: int, out: Path, timeout: float, policy_dir: Path
     seqs: list[set[int]] = [set(), set()]
 
     def on_action(arm: int):
-        def take(msg) -> None:
+        def take(msg: PolicyAction) -> None:
             if msg.seq in seqs[arm]:
                 return  # a copy an agent resent while the sim waited at its step (clas.agent_node)
             seqs[arm].add(msg.seq)

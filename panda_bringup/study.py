@@ -29,9 +29,13 @@ import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from panda_common.paths import work_dir
+
+if TYPE_CHECKING:
+    from bags.metrics import EpisodeReport
 
 ROOT = work_dir()
 DEFAULT_OUT = ROOT / "bags" / "study"
@@ -98,7 +102,7 @@ def graph_episode(task: str, space: str, seed: int, sim_profile: str, run_dir: P
     return bag
 
 
-def bag_metrics(bag: Path, run_dir: Path, task: str, space: str, seed: int):
+def bag_metrics(bag: Path, run_dir: Path, task: str, space: str, seed: int) -> EpisodeReport:
     """bags.metrics of the episode: its report (success, ACC, ECV, NTE, OTE)."""
     from bags.metrics import evaluate_episode
     from bags.reader import BagReader
@@ -229,7 +233,7 @@ def write_reports(results: list[SpaceResult], task: str, sim_profile: str, episo
         for r in results:
             w.writerow([asdict(r)[k] for k in keys])
 
-    def clean(v):
+    def clean(v: object) -> object:
         return None if isinstance(v, float) and not np.isfinite(v) else v
     written[2].write_text(json.dumps([{k: clean(v) for k, v in asdict(r).items()} for r in results], indent=1) + "\n")
     return written + plots(results, task, out)

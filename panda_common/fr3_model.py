@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import functools
 import xml.etree.ElementTree as ET
+from collections.abc import Iterable
 
 import numpy as np
 import pinocchio as pin
@@ -42,7 +43,7 @@ HAND_YAW = -np.pi / 4  # rad, about the flange's z axis
 TCP_OFFSET = 0.1034  # m, along the hand's z axis
 
 
-def _fmt(values) -> str:
+def _fmt(values: Iterable[float]) -> str:
     return " ".join(repr(float(v)) for v in values)
 
 

@@ -15,13 +15,20 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    import threading
+
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile
 
 # The GIL switch interval of a process with a hot-path thread: a waking thread waits for the GIL up
 # to one interval while another thread runs Python (CPython's default, 5 ms, is five 1 kHz periods).
 SWITCH_INTERVAL = 2e-4
 
 
-def locked(lock, callback: Callable[..., None]) -> Callable[..., None]:
+def locked(lock: threading.Lock, callback: Callable[..., None]) -> Callable[..., None]:
     """``callback`` run under ``lock``: the executor's callbacks of a node whose hot-path thread shares its state."""
     def run(*args) -> None:
         with lock:
@@ -38,7 +45,7 @@ class RawTake:
     core spent polling (the issue's two-process prototype: 0 of 8,000 round trips over 1 ms polled,
     5.4 % blocking)."""
 
-    def __init__(self, node, msg_type, topic: str, qos, poll: bool = False) -> None:
+    def __init__(self, node: Node, msg_type: type, topic: str, qos: QoSProfile, poll: bool = False) -> None:
         from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
         from rclpy.type_support import check_is_valid_msg_type
 
@@ -109,7 +116,9 @@ class TakeThread:
     steps the sim has gone past) still sees each of them.
     """
 
-    def __init__(self, take: RawTake, decode, on_message, on_error, lock, name: str, drain: bool = False) -> None:
+    def __init__(self, take: RawTake, decode: Callable[[bytes], Any], on_message: Callable[..., None],
+                 on_error: Callable[[ValueError], None], lock: threading.Lock, name: str,
+                 drain: bool = False) -> None:
         import threading
 
         self.take = take

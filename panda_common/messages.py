@@ -7,7 +7,14 @@ rosbags messages and tests all use them alike.
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
+
+if TYPE_CHECKING:
+    import array
+
+    from sensor_msgs.msg import Image
 
 NS_PER_S = 1_000_000_000
 
@@ -17,22 +24,23 @@ ENCODINGS = {"rgb8": (3, 1), "bgr8": (3, 1), "rgba8": (4, 1), "bgra8": (4, 1),
 RGB8_BGR8 = ("rgb8", "bgr8")
 
 
-def stamp_ns(stamp) -> int:
+def stamp_ns(stamp: Any) -> int:
     """A builtin_interfaces/Time (``sec``, ``nanosec``) as integer nanoseconds."""
     return stamp.sec * NS_PER_S + stamp.nanosec
 
 
-def stamp_s(stamp) -> float:
+def stamp_s(stamp: Any) -> float:
     """A builtin_interfaces/Time in seconds, as ``sec + nanosec * 1e-9`` (not via ns: the same float)."""
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-def set_stamp(stamp, ns: int) -> None:
+def set_stamp(stamp: Any, ns: int) -> None:
     """Write integer nanoseconds ``ns`` into a builtin_interfaces/Time in place."""
     stamp.sec, stamp.nanosec = divmod(int(ns), NS_PER_S)
 
 
-def decode_rgb(width: int, height: int, encoding: str, step: int, data, is_bigendian: bool = False,
+def decode_rgb(width: int, height: int, encoding: str, step: int,
+               data: bytes | bytearray | memoryview | array.array | np.ndarray, is_bigendian: bool = False,
                encodings: tuple[str, ...] | dict = RGB8_BGR8) -> np.ndarray:
     """Image fields -> (height, width, 3) uint8 RGB; ValueError saying why it cannot be.
 
@@ -67,7 +75,7 @@ def decode_rgb(width: int, height: int, encoding: str, step: int, data, is_bigen
     return image
 
 
-def image_to_rgb(msg, encodings: tuple[str, ...] | dict = RGB8_BGR8) -> np.ndarray:
+def image_to_rgb(msg: Image, encodings: tuple[str, ...] | dict = RGB8_BGR8) -> np.ndarray:
     """A sensor_msgs/Image as a C-contiguous (H, W, 3) uint8 RGB array; ValueError otherwise."""
     return np.ascontiguousarray(decode_rgb(msg.width, msg.height, msg.encoding, msg.step, msg.data,
                                            bool(msg.is_bigendian), encodings))

@@ -22,8 +22,15 @@ import signal
 import sys
 import threading
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from panda_common.dds import clean_stale_shm, use_transports
+
+if TYPE_CHECKING:
+    from types import FrameType
+
+    from rclpy.executors import Executor
+    from rclpy.node import Node
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 TEARDOWN_DUMP_S = 3.0
@@ -36,7 +43,7 @@ def stop_on_signals() -> threading.Event:
     """
     stop = threading.Event()
 
-    def handler(signum, frame) -> None:
+    def handler(signum: int, frame: FrameType | None) -> None:
         stop.set()
         for sig in STOP_SIGNALS:
             signal.signal(sig, signal.SIG_DFL)
@@ -128,7 +135,8 @@ def run_node(name: str, usage: str, argv: list[str] | None, make_node: Callable[
     return code
 
 
-def _spin(node, stop: threading.Event, executor_for, on_start, default_executor) -> None:
+def _spin(node: Node, stop: threading.Event, executor_for: Callable[[Node], Executor] | None,
+          on_start: Callable[[Node], None] | None, default_executor: Callable[[], Executor]) -> None:
     import rclpy
 
     executor = executor_for(node) if executor_for is not None else default_executor()

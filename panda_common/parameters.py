@@ -32,11 +32,15 @@ import sys
 import textwrap
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from panda_common.paths import share_dir
+
+if TYPE_CHECKING:
+    from rcl_interfaces.msg import ParameterDescriptor
+    from rclpy.node import Node
 
 ROOT = share_dir()  # the checkout from source, else share/panda_rl (panda_common.paths)
 
@@ -185,7 +189,7 @@ class Entry:
             parts.append("not empty")
         return ", ".join(parts)
 
-    def descriptor(self):
+    def descriptor(self) -> ParameterDescriptor:
         """The rcl_interfaces ParameterDescriptor the node declares."""
         from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
         from rclpy.parameter import Parameter
@@ -253,7 +257,7 @@ class Schema:
         return self.config_class(**checked)
 
     # --- the node side ---------------------------------------------------------
-    def declare(self, node, appliers: Mapping[str, Callable[[Any], None]] | None = None) -> Any:
+    def declare(self, node: Node, appliers: Mapping[str, Callable[[Any], None]] | None = None) -> Any:
         """Declare every parameter on the rclpy ``node`` from its overrides (params files, ``-p``)
         and return the typed configuration; ParameterError for an unknown override or a bad value.
 
@@ -278,7 +282,7 @@ class Schema:
             self._watch(node, appliers)
         return config
 
-    def _watch(self, node, appliers: Mapping[str, Callable[[Any], None]]) -> None:
+    def _watch(self, node: Node, appliers: Mapping[str, Callable[[Any], None]]) -> None:
         from rcl_interfaces.msg import SetParametersResult
         from rclpy.parameter import Parameter
 

@@ -30,9 +30,12 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 __all__ = [
     "CDR_LE_HEADER", "JointStateFields", "JointTorqueCommandFields",
@@ -120,7 +123,7 @@ class _Writer:
         for i, text in enumerate(texts):
             self.string(text, field, i)
 
-    def doubles(self, values, field: str) -> None:
+    def doubles(self, values: ArrayLike, field: str) -> None:
         array = _as_doubles(values, field)
         self.pack("I", field, array.size)
         if array.size:
@@ -141,14 +144,14 @@ def _utf8(text: str, field: str, index: int | None = None) -> bytes:
     return text.encode("utf-8")
 
 
-def _doubles_bytes(values, field: str, n: int) -> bytes:
+def _doubles_bytes(values: ArrayLike, field: str, n: int) -> bytes:
     """``n`` float64 as little-endian bytes; a float64 ndarray of that shape skips the conversion."""
     if type(values) is np.ndarray and values.shape == (n,) and values.dtype == _F8:
         return values.tobytes()
     return _as_doubles(values, field, n).tobytes()
 
 
-def _as_doubles(values, field: str, n: int | None = None) -> np.ndarray:
+def _as_doubles(values: ArrayLike, field: str, n: int | None = None) -> np.ndarray:
     try:
         array = np.asarray(values, dtype=_F8)
     except (TypeError, ValueError) as exc:
@@ -158,8 +161,8 @@ def _as_doubles(values, field: str, n: int | None = None) -> np.ndarray:
     return array
 
 
-def encode_joint_state(sec: int, nanosec: int, name: Sequence[str] = (), position=(), velocity=(),
-                       effort=(), frame_id: str = "") -> bytes:
+def encode_joint_state(sec: int, nanosec: int, name: Sequence[str] = (), position: ArrayLike = (),
+                       velocity: ArrayLike = (), effort: ArrayLike = (), frame_id: str = "") -> bytes:
     """CDR of a sensor_msgs/msg/JointState with any field lengths (the general, slower path)."""
     w = _Writer()
     w.stamp(sec, nanosec)
@@ -171,7 +174,7 @@ def encode_joint_state(sec: int, nanosec: int, name: Sequence[str] = (), positio
     return CDR_LE_HEADER + w.buf
 
 
-def encode_joint_torque_command(sec: int, nanosec: int, seq: int, effort, frame_id: str = "") -> bytes:
+def encode_joint_torque_command(sec: int, nanosec: int, seq: int, effort: ArrayLike, frame_id: str = "") -> bytes:
     """CDR of a msg_defs/msg/JointTorqueCommand with any effort length (the general path)."""
     w = _Writer()
     w.stamp(sec, nanosec)
@@ -253,7 +256,7 @@ class JointStateEncoder:
         self._prefix = layout.prefix
         self._mid = layout.mid
 
-    def encode(self, sec: int, nanosec: int, position, velocity, effort) -> bytes:
+    def encode(self, sec: int, nanosec: int, position: ArrayLike, velocity: ArrayLike, effort: ArrayLike) -> bytes:
         n = self.n_joints
         try:
             stamp = _STAMP.pack(sec, nanosec)
@@ -288,7 +291,7 @@ class JointTorqueCommandEncoder:
         self._mid = _U32.pack(n_joints) + (b"\x00" * 4 if n_joints else b"")
         self._struct = struct.Struct(f"<4siI{len(self._prefix)}sQ{len(self._mid)}s")
 
-    def encode(self, sec: int, nanosec: int, seq: int, effort) -> bytes:
+    def encode(self, sec: int, nanosec: int, seq: int, effort: ArrayLike) -> bytes:
         try:
             head = self._struct.pack(CDR_LE_HEADER, sec, nanosec, self._prefix, seq, self._mid)
         except struct.error as exc:
@@ -309,7 +312,7 @@ class _Reader:
 
     __slots__ = ("data", "size", "pos", "what", "little", "_e")
 
-    def __init__(self, data, what: str) -> None:
+    def __init__(self, data: bytes | bytearray | memoryview, what: str) -> None:
         try:
             self.size = memoryview(data).nbytes
             kind = bytes(data[0:2])
@@ -400,7 +403,7 @@ def decode_clock(data: bytes) -> tuple[int, int]:
     return _Reader(data, "Clock").unpack("iI", 4, "clock")
 
 
-def _segments_equal(data, segments: tuple[tuple[int, int, bytes], ...]) -> bool:
+def _segments_equal(data: bytes | bytearray | memoryview, segments: tuple[tuple[int, int, bytes], ...]) -> bool:
     return all(data[a:b] == expected for a, b, expected in segments)
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from collections.abc import Iterable
 
 import numpy as np
 
@@ -52,7 +53,7 @@ def limits_for(model: str) -> RobotLimits:
 _LIMITS: dict[str, RobotLimits] = {}
 
 
-def model_from_joint_names(names) -> str:
+def model_from_joint_names(names: Iterable[str]) -> str:
     """The model whose joints ``names`` (e.g. of a /joint_states message or a bag) are; ValueError
     when they are no model's seven joints."""
     names = tuple(names)

@@ -17,7 +17,7 @@ def permutation_p_greater(a: list[float], b: list[float]) -> float:
     import numpy as np
     from scipy.stats import permutation_test
 
-    def difference(x, y, axis):
+    def difference(x: np.ndarray, y: np.ndarray, axis: int) -> np.ndarray:
         return np.mean(x, axis=axis) - np.mean(y, axis=axis)
 
     result = permutation_test((np.asarray(a, float), np.asarray(b, float)), difference, vectorized=True,

@@ -10,6 +10,10 @@ from __future__ import annotations
 import dataclasses
 import re
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from rclpy.qos import QoSProfile
 
 # Sensor streams: best effort, keep last 5 (rclpy's qos_profile_sensor_data).
 SENSOR = "sensor"
@@ -111,7 +115,7 @@ WORLD_FRAME = "world"
 CAMERA_FRAME = "scene_camera_optical"
 
 
-def qos_profile(kind: str):  # -> rclpy.qos.QoSProfile
+def qos_profile(kind: str) -> QoSProfile:
     """The rclpy QoS profile for one of the kinds above."""
     from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
                            qos_profile_sensor_data)
@@ -136,7 +140,7 @@ def qos_profile(kind: str):  # -> rclpy.qos.QoSProfile
     raise ValueError(f"unknown QoS kind {kind!r}")
 
 
-def qos_for(topic: Topic, depth: int | None = None):
+def qos_for(topic: Topic, depth: int | None = None) -> QoSProfile:
     """The topic's QoS profile; ``depth``: a subscriber's own keep-last history instead of the kind's (the
     reliability and durability, which decide matching, stay the topic's)."""
     qos = qos_profile(topic.qos)

@@ -139,7 +139,8 @@ class PandaEnv(gym.Env):
             self.np_random, _ = gym.utils.seeding.np_random(int(seed))
 
     # --- gymnasium API -------------------------------------------------------------
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         options = options or {}
         episode_seed = episode_seed_of(options, self.np_random)
@@ -155,7 +156,7 @@ class PandaEnv(gym.Env):
         self._prev_action[:] = 0.0
         return self._observation(q, qd), {"episode_seed": int(episode_seed)}
 
-    def step(self, action):
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         sim, ctrl = self.sim, self.controller
         a, _ = self.loop.step(action)
         q, qd = sim.q, sim.qd
@@ -185,7 +186,7 @@ class PandaEnv(gym.Env):
                         ecv=metrics.ecv, nte=metrics.nte)
         return self._observation(q, qd), float(reward), terminated, truncated, info
 
-    def render(self):
+    def render(self) -> np.ndarray | None:
         if self.render_mode == "rgb_array":
             return self.sim.render(128, 128)
         return None

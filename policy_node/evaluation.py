@@ -20,6 +20,7 @@ import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
@@ -60,7 +61,7 @@ class DelayedPolicy:
         return self.delay(self.act(obs))
 
 
-def run_episode(env: PandaEnv, act, options: dict) -> EpisodeResult:
+def run_episode(env: PandaEnv, act: Callable[[np.ndarray], np.ndarray], options: dict) -> EpisodeResult:
     """One episode with ``act(obs) -> action``."""
     obs, _ = env.reset(options=options)
     total = 0.0
@@ -87,7 +88,7 @@ def summarize(results: list[EpisodeResult]) -> dict:
     }
 
 
-def evaluate(model, task: str, action_space: str, profile: str = "nominal", control_hz: int = 120,
+def evaluate(model: Any, task: str, action_space: str, profile: str = "nominal", control_hz: int = 120,
              push_episodes: int = PUSH_EVAL_EPISODES, grid_points: int = GRID_POINTS,
              safety: bool = False, box_orientation: bool = False, progress: bool = True,
              controller_config: dict | None = None, robot_model: str = "panda",
@@ -144,7 +145,7 @@ def markdown_table(summaries: list[dict], title: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def json_safe(value):
+def json_safe(value: Any) -> Any:
     """NaN (NTE of JT) as null: strict JSON."""
     if isinstance(value, float) and not np.isfinite(value):
         return None

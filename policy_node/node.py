@@ -14,9 +14,17 @@ from __future__ import annotations
 import dataclasses
 import sys
 import threading
+from typing import TYPE_CHECKING, Any
 
 from panda_common.messages import set_stamp, stamp_s
 from panda_common.parameters import ParameterError, schema_for
+
+if TYPE_CHECKING:
+    from builtin_interfaces.msg import Time
+    from rclpy.executors import Executor
+    from rclpy.node import Node
+
+    from policy_node.runtime import PolicyRuntime
 
 SCHEMA = schema_for("policy")
 USAGE = SCHEMA.usage("""usage: policy [--help] [--ros-args --params-file policy_node/config/policy.yaml]
@@ -39,7 +47,7 @@ def default_policy_path(task: str, action_space: str, robot_model: str = "panda"
     return str(policy_dir(task, action_space, robot_model=robot_model) / "model.zip")
 
 
-def make_runtime(p: dict):
+def make_runtime(p: dict) -> PolicyRuntime:
     """The runtime for the node's parameters (``rate_hz`` removed); ConfigError on a bad setting."""
     p = dict(p)
     if not p["policy_path"]:
@@ -246,7 +254,7 @@ def _make_node():
             except ValueError as e:
                 self._drop("object pose", str(e))
 
-        def on_latent(self, msg) -> None:
+        def on_latent(self, msg: LatentState) -> None:
             try:
                 self.runtime.set_latent(np.asarray(msg.mean, dtype=float), self._now())
             except ValueError as e:
@@ -254,7 +262,7 @@ def _make_node():
                 return
             self._perceived(msg.header.stamp)
 
-        def _perceived(self, stamp) -> None:
+        def _perceived(self, stamp: Time) -> None:
             """The latent or tracked box of the image stamped ``stamp`` is in: a waiting step may go on."""
             if self.frame_sync is not None:
                 self.frame_sync.latent(stamp_s(stamp))
@@ -335,14 +343,14 @@ def main(argv: list[str] | None = None) -> int:
     from panda_common.hot_path import SWITCH_INTERVAL
     from panda_common.node_runner import run_node
 
-    def executor_for(node):
+    def executor_for(node: Node) -> Executor:
         # EventsExecutor (low latency) for wall time; its timers do not follow /clock,
         # so on simulation time the node spins a SingleThreadedExecutor.
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.experimental import EventsExecutor
         return SingleThreadedExecutor() if node.get_parameter("use_sim_time").value else EventsExecutor()
 
-    def on_exit(node) -> None:
+    def on_exit(node: Any) -> None:
         node.stop()
         sync = node.frame_sync
         print(f"[policy] published {node.published} actions, dropped {node.dropped} messages"

@@ -52,7 +52,7 @@ class ControlLoop:
         sim = self.core.sim
         self.controller.reset(sim.q, sim.qd)
 
-    def step(self, action, stop: Callable[[], bool] | None = None) -> tuple[np.ndarray, bool]:
+    def step(self, action: np.ndarray, stop: Callable[[], bool] | None = None) -> tuple[np.ndarray, bool]:
         """Policy step ``k``: ``action`` clipped to [-1, 1] goes to the controller, then the physics
         runs to the next policy boundary. ``stop`` is asked after every physics step; True ends the
         step there (the rest of it is not simulated). Returns the action applied and whether

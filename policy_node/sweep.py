@@ -38,6 +38,12 @@ import zipfile
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import argparse
+
+    from ray.util.queue import Queue
 
 RECORD = "sweep.json"  # the driver's record of a run: status done / failed, node, error
 POLL_S = 1.0  # how often a task looks at its run's progress and checkpoints
@@ -234,7 +240,7 @@ def unpack(data: bytes, run: Path) -> None:
             os.replace(part, target)
 
 
-def _execute(spec: RunSpec, payload: bytes, queue, attempt: int = 0) -> dict:
+def _execute(spec: RunSpec, payload: bytes, queue: Queue, attempt: int = 0) -> dict:
     """The Ray task of one run: train (fresh or resumed) and evaluate in a scratch directory,
     report progress and new checkpoints through ``queue``, return the run's directory. ``attempt``
     counts the run's resubmissions; it orders the checkpoints that reach the driver."""
@@ -287,7 +293,7 @@ def _tail(path: Path) -> str:
     return text[-ERROR_TAIL:]
 
 
-def _send(queue, kind: str, name: str, value, order: tuple[int, int]) -> None:
+def _send(queue: Queue, kind: str, name: str, value: int | tuple[bytes, list[str]], order: tuple[int, int]) -> None:
     """A message for the driver, handed to the queue's actor without waiting for it: a task blocked
     in ray.get (as Queue.put is) gives its CPUs back to Ray, which starts another run on them, so a
     sweep would run more runs at once than its CPUs. Unawaited calls to the (async) queue actor can
@@ -295,7 +301,7 @@ def _send(queue, kind: str, name: str, value, order: tuple[int, int]) -> None:
     queue.actor.put_nowait.remote((kind, name, value, order))
 
 
-def _watch(proc: subprocess.Popen, spec: RunSpec, run: Path, queue, attempt: int = 0) -> int:
+def _watch(proc: subprocess.Popen, spec: RunSpec, run: Path, queue: Queue, attempt: int = 0) -> int:
     """Wait for a child process, sending the run's steps and each new checkpoint to the driver."""
     synced: dict[Path, float] = {}
     files = layout(spec.trainer)
@@ -483,7 +489,7 @@ def connect(address: str, num_cpus: int | None = None) -> bool:
     return True
 
 
-def add_arguments(p) -> None:
+def add_arguments(p: argparse.ArgumentParser) -> None:
     """The sweep options every study command takes."""
     p.add_argument("--ray-address", default="local",
                    help="local: start a Ray on this machine (--num-cpus); auto or HOST:PORT: join a cluster")

@@ -26,11 +26,15 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from policy_node.timing import DEFAULT_CONTROL_HZ
 from policy_node.train_record import training_metadata
+
+if TYPE_CHECKING:
+    from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
 HIDDEN_UNITS = 64
 N_ENVS = 4
@@ -124,7 +128,7 @@ def _callbacks(out_dir: Path, config: TrainConfig):
     return [EpisodeLog(), checkpoints]
 
 
-def make_vec_env(config: TrainConfig, seed: int):
+def make_vec_env(config: TrainConfig, seed: int) -> VecMonitor:
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
     from policy_node.envs import PandaEnv
@@ -188,7 +192,7 @@ def _origin(init: str) -> dict:
     return {"model": str(init), "steps": parent["steps"], "command": parent["command"], "ppo": parent.get("ppo")}
 
 
-def training_record(config: TrainConfig, env, steps: int, wall: float, command: str) -> dict:
+def training_record(config: TrainConfig, env: VecEnv, steps: int, wall: float, command: str) -> dict:
     """``train.json``: what ran, with which settings; what the policy needs to be deployed."""
     spec = env.get_attr("obs_spec")[0]
     controller = env.get_attr("controller")[0]

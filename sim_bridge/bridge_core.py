@@ -18,6 +18,7 @@ A physics fault (:mod:`sim_bridge.physics_faults`) ends the episode: :meth:`step
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -25,6 +26,9 @@ from sim_bridge.obstacles import KINDS
 from sim_bridge.profiles import DynamicsProfile
 from sim_bridge.robot_side import DEFAULT_BRAKE_DAMPING, DEFAULT_WATCHDOG_PERIOD, Event, RobotSide
 from sim_bridge.simulation import PHYSICS_DT, Episode, PandaSim
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 MODES = ("lockstep", "realtime")
 
@@ -62,7 +66,7 @@ class BridgeCore:
     def task(self) -> str:
         return self.sim.task
 
-    def submit(self, effort) -> str | None:
+    def submit(self, effort: ArrayLike) -> str | None:
         """Hand a received command to the robot side; None if accepted, else the reason it was rejected."""
         reason = self.robot.submit(effort, self.sim.time)
         if reason is None:

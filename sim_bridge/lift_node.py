@@ -13,6 +13,7 @@ from __future__ import annotations
 import sys
 import threading
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,6 +21,10 @@ from panda_common.hot_path import SWITCH_INTERVAL
 from panda_common.messages import set_stamp
 from panda_common.node_runner import run_node
 from panda_common.parameters import schema_for
+
+if TYPE_CHECKING:
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
 
 SCHEMA = schema_for("lift_bridge")
 USAGE = SCHEMA.usage("""usage: lift_bridge [--help] [--ros-args --params-file sim_bridge/config/lift_bridge.yaml]
@@ -32,7 +37,7 @@ arm i takes gravity-free joint torques on /arm_<i>/panda/torque_command and publ
 
 
 def main(args: list[str] | None = None) -> int:
-    def single_threaded(node):
+    def single_threaded(node: Node) -> SingleThreadedExecutor:
         from rclpy.executors import SingleThreadedExecutor
         return SingleThreadedExecutor()
 
@@ -156,7 +161,7 @@ def _node_class():
         def _sim_ns(self) -> int:
             return round(self.core.sim.time * 1e9)
 
-        def _pose(self, position, quat) -> PoseStamped:
+        def _pose(self, position: np.ndarray, quat: np.ndarray) -> PoseStamped:
             msg = PoseStamped()
             msg.header.frame_id = topics.WORLD_FRAME
             set_stamp(msg.header.stamp, self._sim_ns())
@@ -190,7 +195,7 @@ def _node_class():
             self.pub_event.publish(msg)
 
         # --- reset ----------------------------------------------------------------
-        def _on_reset(self, request, response):
+        def _on_reset(self, request: ResetEpisode.Request, response: ResetEpisode.Response) -> ResetEpisode.Response:
             with self.lock:
                 if request.task not in ("", self.cfg.scene):
                     response.success = False

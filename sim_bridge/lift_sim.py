@@ -19,6 +19,7 @@ reports when that is so).
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -26,6 +27,9 @@ import numpy as np
 from panda_common.robot_models import limits_for
 from sim_bridge.lift_scene import SCENES, TABLE_TOP_Z, LiftLayout, canonical_quat, compile_lift, reset_lift
 from sim_bridge.robot_side import DEFAULT_BRAKE_DAMPING, DEFAULT_WATCHDOG_PERIOD, Event, RobotSide
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 PHYSICS_DT = 0.001  # s
 # Success of a lifting episode (clas.envs, the graph's runner): the pot above LIFT_HEIGHT and within MAX_TILT of
@@ -122,7 +126,7 @@ class LiftBridgeCore:
         self.physics_faults = 0
         self._fresh = np.zeros(self.n_arms, dtype=bool)
 
-    def submit(self, arm: int, effort) -> str | None:
+    def submit(self, arm: int, effort: ArrayLike) -> str | None:
         """Arm ``arm``'s command for the coming step; None if accepted, else why it was rejected.
 
         A rejected command counts as that arm's answer for the step (its last valid command is held, as

@@ -12,6 +12,7 @@ import sys
 import threading
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -19,6 +20,10 @@ from panda_common.messages import set_stamp
 from panda_common.hot_path import SWITCH_INTERVAL
 from panda_common.node_runner import run_node
 from panda_common.parameters import schema_for
+
+if TYPE_CHECKING:
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
 
 USAGE = schema_for("sim_bridge").usage("""usage: sim_bridge [--help] [--ros-args --params-file sim_bridge/config/sim_bridge.yaml]
 
@@ -42,7 +47,7 @@ class _Snapshot:
 
 
 def main(args: list[str] | None = None) -> int:
-    def single_threaded(node):
+    def single_threaded(node: Node) -> SingleThreadedExecutor:
         # Not rclpy.experimental.EventsExecutor: with the rclpy of these wheels its
         # spin() starves the node's other Python threads (camera, realtime loop)
         # and it runs no timers.
@@ -118,7 +123,7 @@ def _node_class():
         def _read_parameters(self) -> BridgeConfig:
             return BridgeConfig(**dataclasses.asdict(SCHEMA.declare(self)))
 
-        def _pub(self, msg_type, topic):
+        def _pub(self, msg_type: type, topic: topics.Topic):
             return self.create_publisher(msg_type, topic.name, topics.qos_for(topic))
 
         # --- life cycle ---------------------------------------------------------
@@ -307,7 +312,7 @@ def _node_class():
                 self.pub_object.publish(box)
 
         @staticmethod
-        def _fill_pose(msg, position, quat_wxyz) -> None:
+        def _fill_pose(msg: PoseStamped, position: np.ndarray, quat_wxyz: np.ndarray) -> None:
             p, o = msg.pose.position, msg.pose.orientation
             p.x, p.y, p.z = (float(v) for v in position)
             o.w, o.x, o.y, o.z = (float(v) for v in quat_wxyz)
@@ -353,7 +358,7 @@ def _node_class():
             self.pub_event.publish(msg)
 
         # --- reset ----------------------------------------------------------------
-        def _on_reset(self, request, response):
+        def _on_reset(self, request: ResetEpisode.Request, response: ResetEpisode.Response) -> ResetEpisode.Response:
             with self.lock:
                 seed = None if request.seed < 0 else int(request.seed)
                 try:

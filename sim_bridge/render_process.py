@@ -16,8 +16,14 @@ import os
 import signal
 import sys
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from multiprocessing.connection import Connection
+
+    import mujoco
 
 NICENESS = 10  # of the render process: the physics and the controller come first on a busy machine
 
@@ -28,7 +34,7 @@ class Frame:
     pixels: bytes  # height x width x 3, rgb8
 
 
-def _worker(conn, width: int, height: int, niceness: int) -> None:
+def _worker(conn: Connection, width: int, height: int, niceness: int) -> None:
     import mujoco
 
     from sim_bridge.camera import render_state
@@ -79,7 +85,7 @@ class RenderProcess:
         child.close()
         self._model: tuple[object, int] | None = None
 
-    def render(self, model, stamp_ns: int, qpos: np.ndarray, mocap_pos: np.ndarray,
+    def render(self, model: mujoco.MjModel, stamp_ns: int, qpos: np.ndarray, mocap_pos: np.ndarray,
                mocap_quat: np.ndarray, model_version: int = 0) -> None:
         """``model_version``: the scene's count of changes to the model itself (``PandaSim.model_version``:
         the obstacle scene writes each episode's obstacle sizes and colours into it); the worker gets

@@ -23,12 +23,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from panda_common.arrays import clip
 
 from panda_common.robot_models import RobotLimits, limits_for
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 DEFAULT_WATCHDOG_PERIOD = 0.020  # s
 # Braking damping (N m s/rad): stops the arm from 1 rad/s within a few
@@ -87,7 +91,7 @@ class RobotSide:
         self.latched = True
         self.braking = True
 
-    def submit(self, effort, time: float) -> str | None:
+    def submit(self, effort: ArrayLike, time: float) -> str | None:
         """Take one command received at robot time ``time``; None if accepted, else why not."""
         try:
             tau = np.asarray(effort, dtype=float).reshape(-1)

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -33,6 +34,10 @@ import torch.nn.functional as F
 
 from thor_tracker_node.crops import context_size, crop_resized
 from thor_tracker_node.geometry import box_center
+
+if TYPE_CHECKING:
+    from thor_tracker_node.siamfc_net import SiamEmbedding
+    from thor_tracker_node.siamrpn_net import SiamRPNNet
 
 
 @dataclass
@@ -196,7 +201,7 @@ class SiamFCTracker(SiameseTracker):
     """SiamFC on the small embedding trained by :mod:`thor_tracker_node.train`."""
     name = "SiamFC"
 
-    def __init__(self, net=None, params: SiamFCParams | None = None) -> None:
+    def __init__(self, net: SiamEmbedding | None = None, params: SiamFCParams | None = None) -> None:
         from thor_tracker_node import siamfc_net
         self.net = net if net is not None else siamfc_net.load_embedding()
         self.net.eval()
@@ -306,7 +311,7 @@ class SiamRPNTracker(SiameseTracker):
     """
     name = "SiamRPN"
 
-    def __init__(self, net=None, params: SiamRPNParams | None = None) -> None:
+    def __init__(self, net: SiamRPNNet | None = None, params: SiamRPNParams | None = None) -> None:
         from thor_tracker_node import siamrpn_net
         self.net = net if net is not None else siamrpn_net.load_siamrpn()
         self.net.eval()
@@ -392,7 +397,7 @@ def _change(r: np.ndarray) -> np.ndarray:
     return np.maximum(r, 1.0 / r)
 
 
-def _padded_size(w, h):
+def _padded_size(w: np.ndarray | float, h: np.ndarray | float):
     """SiamRPN's sz(w, h): sqrt((w + p)(h + p)), p = (w + h) / 2."""
     pad = (w + h) * 0.5
     return np.sqrt((w + pad) * (h + pad))

@@ -34,12 +34,17 @@ import os
 import time
 from dataclasses import asdict, replace
 from pathlib import Path
+from collections.abc import Iterable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from thor_tracker_node import metrics
 from thor_tracker_node.sequences import KINDS, LONG_TERM_KINDS, Sequence, load_or_generate
 from thor_tracker_node.thor import Thor, ThorConfig
+
+if TYPE_CHECKING:
+    from thor_tracker_node.base_trackers import SiameseTracker
 
 RESULTS = Path(__file__).resolve().parent / "results"
 BASES = ("SiamFC", "NCC", "SiamRPN")
@@ -65,14 +70,14 @@ TUNE_ELL = {"dynamic": (0.7, 0.95, 1.2), "ensemble": (0.2, 0.4, 0.6)}
 TUNE_IOU = (0.6, 0.8, 0.9)
 
 
-def make_base(name: str):
+def make_base(name: str) -> SiameseTracker:
     from thor_tracker_node.base_trackers import NCCTracker, SiamFCTracker, SiamRPNTracker
     if name not in BASES:
         raise ValueError(f"base must be one of {BASES}, got {name!r}")
     return {"SiamFC": SiamFCTracker, "NCC": NCCTracker, "SiamRPN": SiamRPNTracker}[name]()
 
 
-def run_sequence(tracker, seq: Sequence) -> tuple[np.ndarray, float, dict]:
+def run_sequence(tracker: SiameseTracker | Thor, seq: Sequence) -> tuple[np.ndarray, float, dict]:
     """Boxes of every frame (frame 0: the initial box), tracking seconds, and for THOR its per-frame
     memory trace: LTM box used, STM and LTM sizes, |G_norm|."""
     n = len(seq)
@@ -104,12 +109,12 @@ def score(boxes: np.ndarray, seq: Sequence) -> dict:
             "mean_precision": metrics.mean_precision(boxes, seq.boxes)}
 
 
-def load_sequences(seeds, kinds, frames: int, size: int) -> list[Sequence]:
+def load_sequences(seeds: Iterable[int], kinds: Iterable[str], frames: int, size: int) -> list[Sequence]:
     return [load_or_generate(k, s, frames, size, size) for k in kinds for s in seeds]
 
 
 # --- tune ----------------------------------------------------------------------------------
-def tune(args) -> dict:
+def tune(args: argparse.Namespace) -> dict:
     seqs = load_sequences(args.seeds, args.kinds, args.frames, args.size)
     base = make_base(args.base)
 
@@ -163,7 +168,7 @@ def trackers_for(base_name: str, ablations: bool) -> list[tuple[str, ThorConfig 
     return out
 
 
-def run(args) -> dict:
+def run(args: argparse.Namespace) -> dict:
     seqs = load_sequences(args.seeds, args.kinds, args.frames, args.size)
     base = make_base(args.base)
     labels = trackers_for(args.base, args.ablations)
@@ -233,7 +238,7 @@ def merge_parts(parts: list[dict]) -> dict:
 
 
 # --- rerun (section 4.2.1, Fig. 4.3) --------------------------------------------------------
-def rerun(args) -> dict:
+def rerun(args: argparse.Namespace) -> dict:
     """Track each sequence ``--runs`` times, every run starting with the previous run's final LTM."""
     seqs = load_sequences(args.seeds, args.kinds, args.frames, args.size)
     cfg = THOR_DEFAULTS[args.base][args.bound]
@@ -354,7 +359,7 @@ def _ci(t: tuple[float, float, float], signed: bool = False) -> str:
     return f"{f.format(m)} [{f.format(lo)}, {f.format(hi)}]"
 
 
-def report(args) -> str:
+def report(args: argparse.Namespace) -> str:
     evals = [merge_parts([json.loads(p.read_text()) for p in sorted(args.out.glob(f"eval_{b}*.json"))])
              for b in BASES if any(args.out.glob(f"eval_{b}*.json"))]
     if not evals:

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import time
 import dataclasses
+from collections.abc import Iterable
 
 import numpy as np
 from geometry_msgs.msg import PointStamped
@@ -17,7 +18,7 @@ from thor_tracker_node.tracking import TrackerCore, TrackerSettings
 
 SCHEMA = schema_for("thor_tracker")
 
-def parse_box(value) -> np.ndarray | None:
+def parse_box(value: Iterable[float]) -> np.ndarray | None:
     """initial_box parameter -> box, None for 'not given' (all zeros); ValueError when malformed."""
     box = np.asarray(list(value), float)
     if box.shape != (4,) or not np.all(np.isfinite(box)):
@@ -53,7 +54,7 @@ class ThorTrackerNode(Node):
                                + ("initial box " + str(self._pending_box.tolist())
                                   if self._pending_box is not None else "waiting for initial_box"))
 
-    def _set_initial_box(self, value) -> None:
+    def _set_initial_box(self, value: Iterable[float]) -> None:
         """A new initial_box at run time (checked by the schema): the next image restarts the track."""
         box = parse_box(value)
         self._pending_box = box

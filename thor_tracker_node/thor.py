@@ -50,11 +50,15 @@ stays symmetric; base trackers reset their score normalization at every
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 
 from thor_tracker_node.geometry import iou
+
+if TYPE_CHECKING:
+    from thor_tracker_node.base_trackers import SiameseTracker
 
 LOWER_BOUND_TYPES = ("static", "dynamic", "ensemble")
 
@@ -309,7 +313,7 @@ class ThorResult:
 class Thor:
     """THOR around a base tracker: ``start(image, box)``, then ``track(image)`` per frame."""
 
-    def __init__(self, base, config: ThorConfig | None = None) -> None:
+    def __init__(self, base: SiameseTracker, config: ThorConfig | None = None) -> None:
         self.base = base
         self.cfg = config or ThorConfig()
         self.cfg.validate()

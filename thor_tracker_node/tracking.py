@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from functools import lru_cache
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -20,6 +21,10 @@ import numpy as np
 from thor_tracker_node.geometry import (PinholeCamera, box_center, box_corners, camera_from_mujoco,
                                         projected_box)
 from thor_tracker_node.thor import Thor, ThorConfig
+
+if TYPE_CHECKING:
+    from sim_bridge.camera import CameraModel
+    from sim_bridge.simulation import PandaSim
 
 BASE_TRACKERS = ("siamfc", "ncc", "siamrpn")
 
@@ -44,7 +49,7 @@ def box_half_height() -> float:
     return float(model.geom_size[model.geom("box").id][2])
 
 
-def initial_box_from_sim(sim, width: int, height: int) -> np.ndarray:
+def initial_box_from_sim(sim: PandaSim, width: int, height: int) -> np.ndarray:
     """The box a detector would report at the start: the projected corners of the sim's box."""
     center, quat = sim.box_pose()
     rot = np.zeros(9)
@@ -124,7 +129,7 @@ class TrackerCore:
         self.started = False
         self._camera = None
 
-    def camera_for(self, width: int, height: int):  # -> sim_bridge.camera.CameraModel
+    def camera_for(self, width: int, height: int) -> CameraModel:
         if self._camera is None or (self._camera.width, self._camera.height) != (width, height):
             from sim_bridge.camera import camera_model
             model, data = _scene()

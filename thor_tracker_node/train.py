@@ -19,6 +19,7 @@ import math
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,13 +29,17 @@ from thor_tracker_node.sequences import TABLE_HIGH, TABLE_LOW
 from thor_tracker_node.siamfc_net import (DEFAULT_WEIGHTS, EXEMPLAR_SIZE, INSTANCE_SIZE,
                                           RESPONSE_SIZE, TOTAL_STRIDE)
 
+if TYPE_CHECKING:
+    import torch
+
 CONTEXT = 0.5
 SHIFT = 12  # px in the search crop
 STORED = INSTANCE_SIZE + 2 * SHIFT
 DATA_SEED_TAG = 99  # keeps training scenes apart from the benchmark's (kind index, seed) streams
 
 
-def render_instances(n_instances: int, views: int, seed: int, with_boxes: bool = False):
+def render_instances(n_instances: int, views: int, seed: int, with_boxes: bool = False
+                     ) -> tuple[np.ndarray, np.ndarray] | tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Exemplar crops (N, 63, 63, 3) and enlarged search crops (N, STORED, STORED, 3), N = instances * views.
 
     ``with_boxes``: also the target's (w, h) in search-crop px (N, 2), which the SiamRPN's box
@@ -92,7 +97,7 @@ def render_instances(n_instances: int, views: int, seed: int, with_boxes: bool =
     return (ex, se, wh) if with_boxes else (ex, se)
 
 
-def labels(shift_xy: np.ndarray):
+def labels(shift_xy: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
     """SiamFC's balanced logistic labels for targets displaced by shift_xy (B, 2) px."""
     import torch
     r = (np.arange(RESPONSE_SIZE) - RESPONSE_SIZE // 2) * TOTAL_STRIDE

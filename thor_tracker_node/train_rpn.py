@@ -27,6 +27,7 @@ import math
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -35,6 +36,9 @@ from thor_tracker_node.siamrpn_net import (ANCHOR_RATIOS, ANCHOR_SCALE, DEFAULT_
                                            INSTANCE_SIZE, TOTAL_STRIDE, encode_boxes, generate_anchors,
                                            label_anchors)
 from thor_tracker_node.train import DATA_SEED_TAG, STORED
+
+if TYPE_CHECKING:
+    import torch
 
 LOC_WEIGHT = 1.2  # pysot's SiamRPN loss weight of the regression term
 SMOOTH_L1_BETA = 1.0 / 9.0
@@ -52,7 +56,8 @@ def warp_search(stored: np.ndarray, shift: np.ndarray, scale: float) -> np.ndarr
                           borderMode=cv2.BORDER_CONSTANT, borderValue=pad)
 
 
-def rpn_loss(cls_logits, deltas, labels: np.ndarray, targets: np.ndarray):
+def rpn_loss(cls_logits: torch.Tensor, deltas: torch.Tensor, labels: np.ndarray, targets: np.ndarray
+             ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """cls_logits (B, k, 2, s, s), deltas (B, k, 4, s, s), labels (B, K), targets (B, K, 4) with
     K = k s s in :func:`generate_anchors`' order -> (total, classification, regression) losses."""
     import torch
@@ -172,7 +177,7 @@ def main(argv: list[str] | None = None) -> int:
     state["n_anchors"] = torch.tensor(net.n_anchors)
     torch.save(state, args.out)
 
-    def every_100(h):
+    def every_100(h: list[float]) -> list[float]:
         return [round(float(np.mean(h[i:i + 100])), 4) for i in range(0, len(h), 100)]
 
     manifest = {

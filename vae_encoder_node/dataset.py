@@ -14,6 +14,7 @@ import json
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -22,6 +23,9 @@ from vae_encoder_node.model import IMAGE_SIZE
 from sim_bridge.obstacles import KINDS as OBSTACLE_KINDS
 from sim_bridge.obstacles import LAYOUTS as OBSTACLE_LAYOUTS
 from sim_bridge.obstacles import MAX_OBSTACLES
+
+if TYPE_CHECKING:
+    from sim_bridge.simulation import PandaSim
 
 NO_OBSTACLE = -1
 
@@ -90,7 +94,7 @@ class ImageDataset:
         return self.subset(np.flatnonzero(~mask)), self.subset(np.flatnonzero(mask))
 
 
-def _obstacle_arrays(sim, slots: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _obstacle_arrays(sim: PandaSim, slots: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     kind = np.full(slots, NO_OBSTACLE, dtype=np.int8)
     position = np.zeros((slots, 3))
     size = np.zeros((slots, 3))

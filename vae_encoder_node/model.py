@@ -8,9 +8,15 @@ convolutions and returns Bernoulli logits per pixel and channel.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
 
 import torch
 from torch import nn
+
+if TYPE_CHECKING:
+    from pathlib import Path
+
+    import numpy as np
 
 IMAGE_SIZE = 128  # px, the thesis's down-sampled camera image
 IMAGE_CHANNELS = 3
@@ -114,19 +120,19 @@ def reparameterize(mean: torch.Tensor, log_var: torch.Tensor) -> torch.Tensor:
     return mean + torch.randn_like(mean) * torch.exp(0.5 * log_var)
 
 
-def images_to_tensor(images) -> torch.Tensor:
+def images_to_tensor(images: np.ndarray) -> torch.Tensor:
     """uint8 (N, H, W, 3) array -> float tensor (N, 3, H, W) in [0, 1]."""
     t = torch.as_tensor(images)
     return t.permute(0, 3, 1, 2).float().div_(255.0)
 
 
-def save_checkpoint(model: BetaVAE, path, extra: dict | None = None) -> None:
+def save_checkpoint(model: BetaVAE, path: str | Path, extra: dict | None = None) -> None:
     """Weights stored as float16 (half the size; the encoder runs in float32 after loading)."""
     state = {k: v.half() if v.is_floating_point() else v for k, v in model.state_dict().items()}
     torch.save({"config": model.config.to_dict(), "state_dict": state, **(extra or {})}, path)
 
 
-def load_checkpoint(path) -> tuple[BetaVAE, dict]:
+def load_checkpoint(path: str | Path) -> tuple[BetaVAE, dict]:
     """The model (eval mode, float32) and the checkpoint's other entries."""
     ckpt = torch.load(path, map_location="cpu", weights_only=True)
     model = BetaVAE(VAEConfig.from_dict(ckpt.pop("config")))

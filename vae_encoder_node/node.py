@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import Any
 
 from panda_common.parameters import ParameterError, schema_for
 
@@ -98,7 +99,7 @@ def _make_node():
 def main(argv: list[str] | None = None) -> int:
     from panda_common.node_runner import run_node
 
-    def on_exit(node) -> None:
+    def on_exit(node: Any) -> None:
         print(f"[vae_encoder] published {node.published} latents, rejected {node.rejected} images", flush=True)
 
     return run_node("vae_encoder", USAGE, argv, lambda: _make_node()(),

@@ -50,7 +50,7 @@ of the episode by ``latent_source(k)`` (e.g. zeros, or another episode's latents
 """
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 from collections.abc import Callable
 
 import gymnasium as gym
@@ -65,6 +65,9 @@ from policy_node.rollout import ControlLoop
 from policy_node.timing import check_rates
 from panda_common.panda_model import PandaKinematics
 from sim_bridge.bridge_core import BridgeCore
+
+if TYPE_CHECKING:
+    from vae_encoder_node.encoder import LatentEncoder
 
 GOAL_RADIUS = 0.05  # m
 NEAR_GOAL_RADIUS = 0.07  # m
@@ -81,7 +84,7 @@ class PandaObstacleEnv(gym.Env):
                  profile: str = "nominal", policy_hz: int = 60, control_hz: int = 1000,
                  camera_hz: int = CAMERA_HZ, max_episode_steps: int = MAX_EPISODE_STEPS,
                  hold_steps: int = HOLD_STEPS, goal_radius: float = GOAL_RADIUS,
-                 encoder=None, encoder_weights: str | None = None, safety: bool = False,
+                 encoder: LatentEncoder | None = None, encoder_weights: str | None = None, safety: bool = False,
                  render_mode: str | None = None, controller_config: dict | None = None,
                  robot_rate_limit: bool = True,
                  latent_source: Callable[[int], np.ndarray] | None = None,
@@ -126,7 +129,8 @@ class PandaObstacleEnv(gym.Env):
             self.np_random, _ = gym.utils.seeding.np_random(int(seed))
 
     # --- gymnasium API -----------------------------------------------------------------
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         options = options or {}
         episode_seed = episode_seed_of(options, self.np_random)
@@ -140,7 +144,7 @@ class PandaObstacleEnv(gym.Env):
         return self._observation(q, qd), {"episode_seed": int(episode_seed),
                                           "obstacles": self.sim.obstacles()}
 
-    def step(self, action):
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         sim = self.sim
         # A collision ends the step at its physics step: the episode ends there.
         a, collided = self.loop.step(action, stop=self._stop)
@@ -166,7 +170,7 @@ class PandaObstacleEnv(gym.Env):
             self._encode()
         return self._observation(q, qd), reward, terminated, truncated, info
 
-    def render(self):
+    def render(self) -> np.ndarray | None:
         if self.render_mode == "rgb_array":
             return self.sim.render(IMAGE_SIZE, IMAGE_SIZE)
         return None

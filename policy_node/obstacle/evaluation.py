@@ -19,16 +19,21 @@ from __future__ import annotations
 import json
 from pathlib import Path
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from sim_bridge.obstacles import KINDS
 
+if TYPE_CHECKING:
+    from policy_node.obstacle.env import PandaObstacleEnv
+
 EVAL_SEED0 = 1_000_000
 LATENT_MODES = ("real", "zero", "shuffled", "fresh")
 
 
-def run_episodes(env, act, n_episodes: int, seed0: int = EVAL_SEED0,
+def run_episodes(env: PandaObstacleEnv, act: Callable[[np.ndarray], np.ndarray], n_episodes: int,
+                 seed0: int = EVAL_SEED0,
                  latent_sources: list[Callable[[int], np.ndarray] | None] | None = None) -> dict:
     """``latent_sources[i]``: what replaces episode i's latents (None: the encoder's)."""
     episodes, latents = [], []
@@ -56,7 +61,8 @@ def _donor(latents: list[np.ndarray]) -> Callable[[int], np.ndarray]:
     return lambda k: latents[min(k, len(latents) - 1)]
 
 
-def evaluate_with_latents(make_env, act, n_episodes: int, modes: tuple[str, ...]) -> list[dict]:
+def evaluate_with_latents(make_env: Callable[[str | None], PandaObstacleEnv], act: Callable[[np.ndarray], np.ndarray],
+                          n_episodes: int, modes: tuple[str, ...]) -> list[dict]:
     """One result per latent mode, in ``modes`` order; ``make_env(encoder_weights)`` builds the env
     (None: the run's own encoder)."""
     unknown = set(modes) - set(LATENT_MODES)

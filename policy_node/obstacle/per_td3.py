@@ -14,11 +14,18 @@ follow as usual).
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import torch as th
 from stable_baselines3 import TD3
 from stable_baselines3.common.buffers import NStepReplayBuffer
 from stable_baselines3.common.utils import polyak_update
+
+if TYPE_CHECKING:
+    from stable_baselines3.common.noise import ActionNoise
+    from stable_baselines3.common.type_aliases import ReplayBufferSamples
+    from stable_baselines3.common.vec_env import VecNormalize
 
 
 class PrioritizedReplayBuffer(NStepReplayBuffer):
@@ -42,7 +49,7 @@ class PrioritizedReplayBuffer(NStepReplayBuffer):
         self.priorities[self.pos] = self.max_priority
         super().add(*args, **kwargs)
 
-    def sample(self, batch_size: int, env=None):
+    def sample(self, batch_size: int, env: VecNormalize | None = None) -> ReplayBufferSamples:
         n = self.buffer_size if self.full else self.pos
         p = self.priorities[:n] ** self.alpha
         cdf = np.cumsum(p)
@@ -74,7 +81,7 @@ class PERTD3(TD3):
         # started until this many env steps, while the critic learns the value of its behaviour.
         self.actor_starts = int(actor_starts)
 
-    def _sample_action(self, learning_starts: int, action_noise=None, n_envs: int = 1):
+    def _sample_action(self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1):
         # Noise with an ``explore`` method (exploration.HeldRandomActionNoise) sees the actor's action:
         # ez-greedy replaces it while a held random action lasts, which additive noise cannot.
         explore = getattr(action_noise, "explore", None)
@@ -85,7 +92,7 @@ class PERTD3(TD3):
         return self.policy.unscale_action(scaled), scaled
 
     @th.no_grad()
-    def critic_target_values(self, data) -> th.Tensor:
+    def critic_target_values(self, data: ReplayBufferSamples) -> th.Tensor:
         """TD3's clipped double-Q target of a batch: its (n-step) return plus, unless the episode
         terminated within it, the discounted twin minimum at the smoothed target action. The
         discount is gamma^k for a k-step transition (``data.discounts``), gamma without them."""

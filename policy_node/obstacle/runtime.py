@@ -94,7 +94,7 @@ class ObstacleRuntime(PolicyRuntime):
     def needs_object(self) -> bool:
         return False
 
-    def set_latent(self, mean, now: float) -> None:
+    def set_latent(self, mean: np.ndarray, now: float) -> None:
         mean = np.asarray(mean, dtype=float).reshape(-1)
         if mean.size != self.latent_dim or not np.all(np.isfinite(mean)):
             raise ValueError(f"latent needs {self.latent_dim} finite values, got {mean.size}")

@@ -15,9 +15,13 @@ import hashlib
 import json
 import shutil
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from panda_common.paths import data_path
 from panda_common.tasks.obstacle_observation import POSITION_CENTRE
+
+if TYPE_CHECKING:
+    from stable_baselines3 import TD3
 
 POLICY_ROOT = data_path("policy_node", "obstacle", "policies")
 ALGORITHM = "TD3 + prioritized replay (policy_node.obstacle.per_td3.PERTD3), saved as SB3's plain TD3"
@@ -31,7 +35,7 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def load_policy(path: str | Path, device: str = "cpu"):
+def load_policy(path: str | Path, device: str = "cpu") -> TD3:
     """An obstacle policy zip, shipped or a run's, as SB3's plain TD3 to act with (``predict``);
     nothing of this project is unpickled. To train on, load a run's zip with PERTD3."""
     from stable_baselines3 import TD3

@@ -34,10 +34,19 @@ import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from sim_bridge.obstacles import KINDS
+
+if TYPE_CHECKING:
+    from stable_baselines3 import TD3
+
+    from controller_node.config import ControllerConfig
+    from policy_node.obstacle.env import PandaObstacleEnv
+    from policy_node.obstacle.exploration import HeldRandomActionNoise
+    from policy_node.obstacle.per_td3 import PERTD3
 
 TD3_HYPERPARAMETERS = {
     "learning_rate": 1e-3,
@@ -129,13 +138,13 @@ class ObstacleTrainConfig:
         self.exploration_noise = tuple(float(s) for s in self.exploration_noise)
 
 
-def rmp_settings(config) -> dict:
+def rmp_settings(config: ControllerConfig) -> dict:
     """The RMP space's gains and action scale a policy was trained with (the controller must run
     the same at deployment: :func:`policy_node.obstacle.runtime.deployment_requirements`)."""
     return {name: float(getattr(config, name)) for name in RMP_SETTINGS}
 
 
-def zero_output_layer(model) -> None:
+def zero_output_layer(model: TD3) -> None:
     """Start the actor at a = 0 everywhere: the RMP baseline itself in RPL (as residual policy
     learning does, Silver et al. 2018), at rest in VL. Its last layer still learns (its gradient
     is the hidden activations), the layers below once it is non-zero."""
@@ -147,7 +156,7 @@ def zero_output_layer(model) -> None:
             last.bias.zero_()
 
 
-def make_env(config: ObstacleTrainConfig, seed: int):
+def make_env(config: ObstacleTrainConfig, seed: int) -> PandaObstacleEnv:
     from policy_node.obstacle.env import PandaObstacleEnv
     return PandaObstacleEnv(n_obstacles=config.n_obstacles, baseline=MODES[config.mode], seed=seed,
                             encoder_weights=config.encoder_weights, obstacle_layout=config.obstacle_layout,
@@ -157,7 +166,7 @@ def make_env(config: ObstacleTrainConfig, seed: int):
 CHECKPOINT = re.compile(r"td3_(\d+)_steps\.zip")
 
 
-def save_checkpoint(model, out_dir: Path, state: dict) -> Path:
+def save_checkpoint(model: PERTD3, out_dir: Path, state: dict) -> Path:
     """``checkpoints/td3_<N>_steps.zip`` with ``td3_replay_buffer_<N>.pkl`` and ``td3_state_<N>.json``
     beside it; the zip is written last (its presence marks a whole checkpoint) and older ones go."""
     folder = Path(out_dir) / "checkpoints"
@@ -181,7 +190,7 @@ def last_checkpoint(out_dir: Path) -> int | None:
     return max(found) if found else None
 
 
-def load_checkpoint(out_dir: Path, env, steps: int | None = None):
+def load_checkpoint(out_dir: Path, env: PandaObstacleEnv, steps: int | None = None) -> tuple[PERTD3, dict]:
     """(model with its replay buffer, callback state) of the run's checkpoint at ``steps`` (default: the last)."""
     from policy_node.obstacle.per_td3 import PERTD3
 
@@ -219,7 +228,8 @@ def _keep_rows(path: Path, steps: int) -> None:
     path.write_text("".join(lines[:1] + [r for r in lines[1:] if int(float(r.split(",", 1)[0])) <= steps]))
 
 
-def _callbacks(out_dir: Path, config: ObstacleTrainConfig, noise, validation_env, state: dict | None = None):
+def _callbacks(out_dir: Path, config: ObstacleTrainConfig, noise: HeldRandomActionNoise,
+               validation_env: PandaObstacleEnv | None, state: dict | None = None):
     from stable_baselines3.common.callbacks import BaseCallback
     from tqdm import tqdm
 
@@ -297,7 +307,7 @@ def _callbacks(out_dir: Path, config: ObstacleTrainConfig, noise, validation_env
     return EpisodeLog()
 
 
-def build_model(config: ObstacleTrainConfig, env):
+def build_model(config: ObstacleTrainConfig, env: PandaObstacleEnv) -> tuple[PERTD3, HeldRandomActionNoise]:
     """A new PER-TD3 model and its exploration noise, the actor starting at a = 0."""
     from policy_node.obstacle.exploration import HeldRandomActionNoise
     from policy_node.obstacle.per_td3 import PERTD3, PrioritizedReplayBuffer
