@@ -23,3 +23,13 @@ def permutation_p_greater(a: list[float], b: list[float]) -> float:
     result = permutation_test((np.asarray(a, float), np.asarray(b, float)), difference, vectorized=True,
                               permutation_type="independent", alternative="greater", n_resamples=np.inf)
     return float(result.pvalue)
+
+
+def mcnemar_exact_p(only_first: int, only_second: int) -> float:
+    """Two-sided exact McNemar p-value of paired binary outcomes: ``only_first`` pairs succeed under the
+    first condition alone, ``only_second`` under the second alone (the concordant pairs do not enter); the
+    binomial test of the discordant split against 1/2 (scipy's)."""
+    from scipy.stats import binomtest
+
+    n = int(only_first) + int(only_second)
+    return 1.0 if n == 0 else float(binomtest(int(only_first), n, 0.5).pvalue)

@@ -49,3 +49,26 @@ def test_one_run_per_mode_gives_no_seed_level_comparison():
     evals = [e for e in evals if e["name"] in keep]
     assert seed_comparison(rows, {e["name"]: e for e in evals if e["latent"] == "real"}) == []
     assert ablation_over_seeds(evals) == []
+
+
+def test_mcnemar_exact_p_on_hand_computed_splits():
+    from panda_common.statistics import mcnemar_exact_p
+
+    assert mcnemar_exact_p(0, 0) == 1.0
+    assert mcnemar_exact_p(5, 0) == pytest.approx(2 / 32)  # all five discordant pairs one way: 2 * 0.5^5
+    assert mcnemar_exact_p(3, 3) == pytest.approx(1.0)
+    assert mcnemar_exact_p(16, 5) == pytest.approx(mcnemar_exact_p(5, 16))
+
+
+def test_the_ablation_table_pairs_each_latent_with_the_runs_own_episodes():
+    from policy_node.obstacle.report import ablation_table
+
+    ep = lambda seed, ok: {"seed": seed, "success": ok, "collision": False}  # noqa: E731
+    real = [ep(k, k < 6) for k in range(8)]            # episodes 0-5 succeed
+    shuffled = [ep(k, k in (0, 6)) for k in range(8)]  # 0 with both; 1-5 only real; 6 only shuffled
+    base = {"name": "RPL_s0", "mode": "RPL", "n_obstacles": 1, "collision_rate": 0.0, "mean_return": 1.0}
+    evals = [{**base, "latent": "real", "success_rate": 75.0, "episodes": real},
+             {**base, "latent": "shuffled", "success_rate": 25.0, "episodes": shuffled}]
+    table = "\n".join(ablation_table(evals))
+    assert "| RPL_s0 | real | 75 | 0 | 1.0 | - | - |" in table
+    assert f"| RPL_s0 | shuffled | 25 | 0 | 1.0 | 5 / 1 | {2 * (1 + 6) / 64:.3f} |" in table

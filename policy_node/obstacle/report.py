@@ -155,6 +155,10 @@ def seed_band_pngs(runs: list[Path], out: Path) -> list[Path]:
     return paths
 
 
+def _p(p: float) -> str:
+    return "< 0.001" if p < 0.001 else f"{p:.3f}"
+
+
 def _pm(values: list[float]) -> str:
     arr = np.array([v for v in values if np.isfinite(v)], dtype=float)
     return f"{np.mean(arr):.0f} ± {np.std(arr):.0f}" if arr.size else "-"
@@ -165,11 +169,26 @@ def ablation_table(evals: list[dict]) -> list[str]:
     runs = [e for e in evals if e.get("mode") != "baseline"]
     if not any(e.get("latent", "real") != "real" for e in runs):
         return []
-    lines = ["", "Latent ablation (policy_node.obstacle.evaluation; same held-out episodes):", "",
-             "| run | latent | eval success (%) | eval collisions (%) | eval return |", "|---|---|---|---|---|"]
+    from panda_common.statistics import mcnemar_exact_p
+
+    real = {e["name"]: e for e in runs if e.get("latent", "real") == "real"}
+    lines = ["", "Latent ablation (policy_node.obstacle.evaluation; same held-out episodes). Against the run's own "
+             "latents: the episodes that succeed only with the real ones, only with this one, and the exact "
+             "McNemar p of that split:", "",
+             "| run | latent | eval success (%) | eval collisions (%) | eval return | only real / only this | "
+             "McNemar p |", "|---|---|---|---|---|---|---|"]
     for e in runs:
+        paired = ""
+        own = real.get(e["name"])
+        if e.get("latent", "real") != "real" and own is not None and "episodes" in e and "episodes" in own:
+            mine = {x["seed"]: bool(x["success"]) for x in e["episodes"]}
+            theirs = {x["seed"]: bool(x["success"]) for x in own["episodes"]}
+            common = sorted(set(mine) & set(theirs))
+            only_real = sum(theirs[k] and not mine[k] for k in common)
+            only_this = sum(mine[k] and not theirs[k] for k in common)
+            paired = f"{only_real} / {only_this} | {_p(mcnemar_exact_p(only_real, only_this))}"
         lines.append(f"| {e['name']} | {e.get('latent', 'real')} | {e['success_rate']:.0f} | {e['collision_rate']:.0f} "
-                     f"| {e['mean_return']:.1f} |")
+                     f"| {e['mean_return']:.1f} | {paired or '- | -'} |")
     return lines
 
 
@@ -206,7 +225,7 @@ def seed_comparison(rows: list[dict], evals: dict[str, dict]) -> list[str]:
         if len(rpl) >= 2 and len(vl) >= 2:
             lines.append(f"RPL above VL on {n} obstacle(s), over runs: {np.mean(rpl):.0f} % vs {np.mean(vl):.0f} % "
                          f"mean eval success ({len(rpl)} vs {len(vl)} runs), exact one-sided permutation "
-                         f"p = {permutation_p_greater(rpl, vl):.3f}.")
+                         f"p = {_p(permutation_p_greater(rpl, vl))}.")
     return ["", *lines] if lines else []
 
 
