@@ -20,7 +20,7 @@ EXECUTABLES = {
     "vae_encoder": "vae_encoder_node.node:main", "vae_collect": "vae_encoder_node.cli:collect_main", "vae_train": "vae_encoder_node.cli:train_main", "vae_evaluate": "vae_encoder_node.cli:evaluate_main",
     "policy": "policy_node.node:main", "policy_train": "policy_node.cli:train_main", "policy_eval": "policy_node.cli:eval_main", "policy_study": "policy_node.cli:study_main",
     "thor_tracker": "thor_tracker_node.node:main",
-    "cure_train": "cure.train:main", "cure_r1": "cure.r1:main", "cure_r2": "cure.r2:main", "cure_bench": "cure.bench:main",
+    "cure_train": "cure.train:main", "cure_r1": "cure.r1:main", "cure_r2": "cure.r2:main", "cure_t51": "cure.t51:main", "cure_bench": "cure.bench:main",
     "clas_train": "clas.train:main", "clas_study": "clas.study:main", "clas_export": "clas.export:main",
     "clas_agent": "clas.agent_node:main", "lift_bridge": "sim_bridge.lift_node:main",
     "clas_lift_graph": "panda_bringup.lift_episode:main",

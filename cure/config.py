@@ -11,7 +11,10 @@ ACTION_REPEAT = {
     "finger_turn_easy": 2, "ball_in_cup_catch": 4, "cheetah_run": 4, "walker_walk": 2,
 }
 
-ALGOS = ("sac_ae", "cure")
+# sac_ae: the task agent only; cure: the task and the curious agent (Algorithm 1). Table 5.1's two
+# pretraining phases use no task reward: random_srl acts uniformly at random and trains the SRL model
+# alone; curious_srl lets the curious agent alone act and learn (p_c = 1, no task agent), with the SRL model.
+ALGOS = ("sac_ae", "cure", "random_srl", "curious_srl")
 SRL_MODELS = ("rae", "curl")
 
 
@@ -19,7 +22,7 @@ SRL_MODELS = ("rae", "curl")
 class CureConfig:
     """Every setting of one run. The defaults are the thesis's (Table A.1, Appendix A.2)."""
 
-    algo: str = "cure"                  # sac_ae: task agent only; cure: task and curious agent
+    algo: str = "cure"                  # one of ALGOS
     srl: str = "rae"                    # rae (SAC-AE's regularised autoencoder) or curl (InfoNCE)
     task: str = "reacher_easy"          # <domain>_<task> of the DeepMind Control Suite
     seed: int = 0
@@ -70,6 +73,9 @@ class CureConfig:
     # Scale of r_c. The thesis is silent; 1.0 rewards the curious agent with the SRL loss itself,
     # the quantity Eq. 5.2 maximises, and adds no hyperparameter beyond the thesis's.
     curious_reward_scale: float = 1.0
+    # Table 5.1: the SHA-256 of the pretrained encoder and SRL model a run starts from ("" : none; set
+    # by cure.train --init-srl), so that a run resumes, or a study reuses it, only with the same weights.
+    init_srl_sha256: str = ""
     # Bookkeeping.
     checkpoint_every_episodes: int = 5
     device: str = "cpu"
@@ -97,7 +103,13 @@ class CureConfig:
 
     @property
     def curious(self) -> bool:
-        return self.algo == "cure"
+        """A curious agent acts and learns on r_c."""
+        return self.algo in ("cure", "curious_srl")
+
+    @property
+    def task_agent(self) -> bool:
+        """A task agent learns from the task reward (not so in the pretraining algos)."""
+        return self.algo in ("sac_ae", "cure")
 
     def replace(self, **changes: object) -> CureConfig:
         return dataclasses.replace(self, **changes)

@@ -56,7 +56,11 @@ class Learner:
         reconstructs o_t), so that the loss that rewards the curious agent is exactly the loss the SRL
         update minimises.
         """
-        return self.srl.per_sample_loss(self.encoder, self.target_encoder, batch.next_obs)
+        return self.srl_loss_per_sample_of(batch.next_obs)
+
+    def srl_loss_per_sample_of(self, obs: torch.Tensor) -> torch.Tensor:
+        """The SRL loss of each of the uint8 observations ``obs`` under the current model."""
+        return self.srl.per_sample_loss(self.encoder, self.target_encoder, obs)
 
     def update_srl(self, batch: Batch, step_optimizer: bool = True) -> tuple[torch.Tensor, dict[str, float]]:
         """One SRL step; returns r_c (detached per-sample loss, computed before the step) and metrics."""
@@ -76,7 +80,8 @@ class Learner:
         if self.curious is not None or step % c.srl_update_freq == 0:
             r_c, m = self.update_srl(batch, step_optimizer=step % c.srl_update_freq == 0)
             metrics.update(m)
-        agents = [("task", self.task, batch.reward)]
+        # The pretraining algos use no task reward: their task agent exists but never learns nor acts.
+        agents = [("task", self.task, batch.reward)] if c.task_agent else []
         if self.curious is not None:
             r_c = (c.curious_reward_scale * r_c).unsqueeze(1)
             self.last_curious_reward = r_c
@@ -93,6 +98,22 @@ class Learner:
             soft_update(self.encoder, self.target_encoder, c.encoder_tau)
         self.updates += 1
         return metrics
+
+    def load_pretrained_srl(self, state: dict) -> None:
+        """Table 5.1: start from a pretraining run's encoder ϕ and SRL model θ (``state`` holds their
+        ``encoder`` and ``srl`` state dicts). The target encoder starts as a copy of ϕ, as in a fresh
+        learner; the optimizers and both agents start fresh."""
+        try:
+            self.encoder.load_state_dict(state["encoder"])
+            self.srl.load_state_dict(state["srl"])
+        except (KeyError, RuntimeError) as e:
+            raise ValueError("the pretrained SRL weights do not fit this run's encoder and SRL model (same --preset "
+                             f"and --srl as the pretraining run?): {e}") from e
+        self.target_encoder.load_state_dict(self.encoder.state_dict())
+
+    def srl_state(self) -> dict:
+        """What :meth:`load_pretrained_srl` takes: ϕ and θ."""
+        return {"encoder": self.encoder.state_dict(), "srl": self.srl.state_dict()}
 
     def act(self, obs: np.ndarray, curious: bool, sample: bool) -> np.ndarray:
         """The action of the task (or curious) policy for one uint8 observation, as a numpy array."""

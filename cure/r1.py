@@ -37,7 +37,7 @@ import torch
 from cure.config import ACTION_REPEAT, PRESETS, SRL_MODELS, CureConfig
 from cure.envs import PixelEnv
 from cure.learner import Learner
-from cure.train import CHECKPOINT, MODEL, build_config, build_parser, setup_torch
+from cure.train import CHECKPOINT, MODEL, build_config, build_parser, read_pretrained_srl, setup_torch
 
 if TYPE_CHECKING:
     from policy_node.sweep import RunSpec
@@ -239,9 +239,14 @@ def study_specs(a: argparse.Namespace) -> list:
             for task in a.tasks for seed in a.seeds for key, (name, extra) in RUNS.items()]
 
 
-def spec_config(spec: RunSpec) -> CureConfig:
-    """The configuration cure.train builds from a run's command (with the budget the sweep adds)."""
-    return build_config(build_parser().parse_args([*spec.train[1:], "--steps", str(spec.steps)]))
+def spec_config(spec: RunSpec, run: Path | None = None) -> CureConfig:
+    """The configuration cure.train builds from a run's command (with the budget the sweep adds) in the
+    run directory ``run`` (which ``{run}`` stands for; an ``--init-srl`` file there is read for its hash)."""
+    args = build_parser().parse_args([*spec.train[1:], "--steps", str(spec.steps)])
+    if args.init_srl is not None:
+        path = Path(str(args.init_srl).replace("{run}", str(run)))
+        args.init_srl_sha256 = read_pretrained_srl(path)[1] if path.is_file() else "missing"
+    return build_config(args)
 
 
 def trained(run: Path, steps: int) -> bool:
@@ -319,7 +324,7 @@ def train_study(p: argparse.ArgumentParser, a: argparse.Namespace, specs: list) 
     if a.device.startswith("cuda") and a.gpus_per_run <= 0:
         p.error("--device cuda needs --gpus-per-run > 0 (a run sees the GPUs that Ray reserves for it)")
     for spec in specs:
-        problem = unusable(a.runs / spec.name, spec_config(spec), spec.steps)
+        problem = unusable(a.runs / spec.name, spec_config(spec, a.runs / spec.name), spec.steps)
         if problem:
             p.error(problem)
     if a.no_train:

@@ -13,8 +13,11 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
+import io
 import json
 import os
+import pickle
 import random
 import shlex
 import sys
@@ -49,7 +52,7 @@ class Trainer(EpisodeLoop):
     checkpoint_name, step_unit = CHECKPOINT, "env step"
 
     def __init__(self, config: CureConfig, run_dir: Path | None = None, tensorboard: bool = True,
-                 progress: bool = True) -> None:
+                 progress: bool = True, init_srl: dict | None = None) -> None:
         setup_torch()
         self.config, self.run_dir = config, run_dir
         random.seed(config.seed)
@@ -75,19 +78,35 @@ class Trainer(EpisodeLoop):
                 raise ValueError(f"{run_dir} holds a finished run whose checkpoint (with the replay) was dropped: it "
                                  "cannot be continued, and a new run would overwrite it; use another run directory")
             else:
+                self._start_from(init_srl)
                 (run_dir / "config.json").write_text(json.dumps(dataclasses.asdict(config), indent=1) + "\n")
                 (run_dir / EPISODES).write_text(EPISODE_COLUMNS)
+        else:
+            self._start_from(init_srl)
+        if run_dir is not None:
             if tensorboard:
                 from torch.utils.tensorboard import SummaryWriter
                 # purge_step drops what a killed run logged after its last checkpoint.
                 self.writer = SummaryWriter(str(run_dir / "tb"), purge_step=self.env_steps)
 
+    def _start_from(self, init_srl: dict | None) -> None:
+        """A fresh run of a configuration with ``init_srl_sha256`` starts from those pretrained weights."""
+        if bool(self.config.init_srl_sha256) != (init_srl is not None):
+            raise ValueError("a run with init_srl_sha256 set needs its pretrained SRL weights (cure.train --init-srl), "
+                             "and pretrained weights need the configuration's init_srl_sha256")
+        if init_srl is not None:
+            self.learner.load_pretrained_srl(init_srl)
+
     # Acting -------------------------------------------------------------------------------------
     def choose_action(self, obs: np.ndarray) -> tuple[np.ndarray, int]:
-        """Algorithm 1: with probability p_c the curious policy acts, else the task policy."""
-        if self.agent_steps < self.config.init_random_samples:
+        """Algorithm 1: with probability p_c the curious policy acts, else the task policy. Table 5.1's
+        pretraining: random_srl acts at random throughout, curious_srl with the curious policy alone."""
+        c = self.config
+        if self.agent_steps < c.init_random_samples or c.algo == "random_srl":
             return self.rng.uniform(self.env.action_low, self.env.action_high).astype(np.float32), RANDOM
-        curious = self.learner.curious is not None and self.rng.random() < self.config.p_curious
+        if not c.task_agent:
+            return self.learner.act(obs, curious=True, sample=True), CURIOUS
+        curious = self.learner.curious is not None and self.rng.random() < c.p_curious
         return self.learner.act(obs, curious=curious, sample=True), CURIOUS if curious else TASK
 
     def run_episode(self) -> dict[str, float]:
@@ -109,7 +128,10 @@ class Trainer(EpisodeLoop):
         return {"episode_return": episode_return, **metrics}
 
     def evaluate(self, episodes: int | None = None) -> dict[str, float]:
-        """Mean return of the task policy's mean action ("the average reward" of Appendix A.2)."""
+        """Mean return of the task policy's mean action ("the average reward" of Appendix A.2). A
+        pretraining run has no task policy: its evaluation is the SRL loss (:meth:`srl_loss`)."""
+        if not self.config.task_agent:
+            return {"env_steps": self.env_steps, "srl_loss": self.srl_loss()}
         returns = []
         for _ in range(episodes or self.config.eval_episodes):
             obs, done, total = self.eval_env.reset(), False, 0.0
@@ -119,6 +141,15 @@ class Trainer(EpisodeLoop):
             returns.append(total)
         return {"env_steps": self.env_steps, "mean_return": float(np.mean(returns)),
                 "std_return": float(np.std(returns)), "returns": returns}
+
+    def srl_loss(self, samples: int = 1024) -> float:
+        """The mean per-sample SRL loss (the r_c of a CuRe update) of the newest ``samples`` observations in
+        the replay under the current model, without a gradient step."""
+        n = len(self.replay)
+        ids = (self.replay.idx - 1 - np.arange(min(samples, n))) % self.replay.capacity
+        with torch.no_grad():
+            obs = torch.as_tensor(self.replay.next_obs[ids], device=self.learner.device)
+            return float(self.learner.srl_loss_per_sample_of(obs).mean())
 
     # The loop ------------------------------------------------------------------------------------
     @property
@@ -138,7 +169,7 @@ class Trainer(EpisodeLoop):
                 f.write(f"{self.env_steps},{self.episodes},{info['episode_return']:.6g},{self.learner.updates}\n")
 
     def on_evaluation(self, result: dict) -> None:
-        self.log({"eval/mean_return": result["mean_return"]})
+        self.log({f"eval/{k}": result[k] for k in ("mean_return", "srl_loss") if k in result})
 
     def on_finish(self) -> None:
         self.save_model(self.run_dir / MODEL)
@@ -205,6 +236,20 @@ def _truncate_episodes(path: Path, env_steps: int) -> None:
     path.write_text(EPISODE_COLUMNS + "".join(kept))
 
 
+def read_pretrained_srl(path: Path) -> tuple[dict, str]:
+    """The encoder and SRL model of a pretraining run (its ``model.pt`` or ``checkpoint.pt``, or a file of
+    :meth:`Learner.srl_state`), and the SHA-256 of the file, which the new run's configuration records."""
+    try:
+        data = Path(path).read_bytes()
+        state = torch.load(io.BytesIO(data), map_location="cpu", weights_only=False)
+    except (OSError, RuntimeError, pickle.UnpicklingError) as e:
+        raise ValueError(f"--init-srl {path}: not a readable torch file ({e})") from e
+    state = state.get("learner", state) if isinstance(state, dict) else None
+    if not isinstance(state, dict) or not {"encoder", "srl"} <= state.keys():
+        raise ValueError(f"--init-srl {path}: holds no encoder and SRL model (a cure.train model.pt or checkpoint.pt)")
+    return {"encoder": state["encoder"], "srl": state["srl"]}, hashlib.sha256(data).hexdigest()
+
+
 def build_config(args: argparse.Namespace) -> CureConfig:
     changes: dict[str, object] = {"algo": args.algo, "srl": args.srl, "task": args.task, "seed": args.seed,
                                   "device": args.device}
@@ -218,6 +263,8 @@ def build_config(args: argparse.Namespace) -> CureConfig:
         changes["eval_every_env_steps"] = args.eval_every
     if args.checkpoint_every is not None:
         changes["checkpoint_every_episodes"] = args.checkpoint_every
+    if getattr(args, "init_srl_sha256", ""):
+        changes["init_srl_sha256"] = args.init_srl_sha256
     return PRESETS[args.preset].replace(**changes)
 
 
@@ -233,6 +280,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--init-samples", type=int, default=None, help="random-action transitions before training")
     p.add_argument("--eval-every", type=int, default=None, help="environment steps between evaluations")
     p.add_argument("--checkpoint-every", type=int, default=None, help="episodes between checkpoints")
+    p.add_argument("--init-srl", type=Path, default=None,
+                   help="start the encoder and SRL model from a pretraining run's model.pt (Table 5.1)")
     p.add_argument("--run-dir", type=Path, required=True)
     p.add_argument("--device", default="cpu", help="cpu or cuda")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
@@ -246,13 +295,23 @@ def main(argv: list[str] | None = None) -> int:
     if a.device.startswith("cuda") and not torch.cuda.is_available():
         p.error("--device cuda: no CUDA device visible to torch")
     setup_torch(a.threads)
+    init_srl = None
+    if a.init_srl is not None:
+        try:
+            init_srl, a.init_srl_sha256 = read_pretrained_srl(a.init_srl)
+        except ValueError as e:
+            p.error(str(e))
     config = build_config(a)
-    trainer = Trainer(config, a.run_dir, progress=not a.no_progress)
+    try:
+        trainer = Trainer(config, a.run_dir, progress=not a.no_progress, init_srl=init_srl)
+    except ValueError as e:
+        p.error(str(e))
     evaluations = trainer.train()
     last = evaluations[-1] if evaluations else None
     record = {"run_dir": str(a.run_dir), "env_steps": trainer.env_steps, "agent_steps": trainer.agent_steps,
               "episodes": trainer.episodes, "updates": trainer.learner.updates, "resumed_from": trainer.resumed_from,
-              "last_eval": last and {k: last[k] for k in ("env_steps", "mean_return", "std_return")},
+              "last_eval": last and {k: last[k] for k in ("env_steps", "mean_return", "std_return", "srl_loss")
+                                     if k in last},
               "command": "cure_train " + shlex.join(sys.argv[1:] if argv is None else argv)}
     # The run's record of a finished training (a sweep reads where it resumed from; cure.r1 the counters).
     (a.run_dir / "train.json").write_text(json.dumps(record, indent=1) + "\n")
