@@ -228,7 +228,8 @@ def main(argv: list[str] | None = None) -> int:
 
     def on_exit(node: Any) -> None:
         node.stop()
-        print(f"[clas_agent] agent {node.agent.agent}: published {node.published} actions ({node.resent} resent while "
+        print(f"[clas_agent] agent {node.agent.agent}: took {node._joint_states.take.taken} joint states, "
+              f"published {node.published} actions ({node.resent} resent while "
               f"the sim waited at their step), dropped {node.dropped} "
               f"messages, {node.pose_timeouts} pot-pose timeouts, {node.lagged_pose_misses} steps after the first "
               f"without the state 1 ms before", flush=True)

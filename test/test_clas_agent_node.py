@@ -174,11 +174,11 @@ def test_the_state_before_a_policy_step_outlasts_the_bridges_resends_of_the_step
             joint_pub.publish(encoder.encode(0, step_ns - 1_000_000, q_before, qd, qd * 0))
             for _ in range(30):
                 joint_pub.publish(encoder.encode(0, step_ns, q_step, qd, qd * 0))
-            # Short: under load the agent sometimes never saw these states (no decision, no pose timeout in its
-            # log); a stop longer than Fast DDS's 1 s healthy-check timeout makes the writer drop what it queued
-            # for a reader whose listener has not woken. 0.5 s failed 2 of 2 runs beside a test suite, 0.1 s 1 of 4:
-            # the cause is not settled.
-            time.sleep(0.1)
+            # Held off for 3 s: a reader's shared-memory port is declared dead, and what it queued dropped, when
+            # its listener has not woken for the port's healthy-check timeout. Fast DDS's default, 1 s, lost this
+            # whole burst in every 3 s stop, and in a suite under load in some 0.1-0.5 s ones; the nodes' profile
+            # sets 10 s (panda_common/config/fastdds_node.xml).
+            time.sleep(3.0)
         finally:
             proc.send_signal(signal.SIGCONT)
         assert wait_until(lambda: decided(step_ns, lambda: None), 30, period=0.1), log.read_text()
