@@ -175,13 +175,15 @@ def write_csv(study: dict, path: Path) -> None:
                     writer.writerow([method, seed, steps, f"{value:.6g}"])
 
 
-def plot(study: dict, path: Path) -> None:
+def plot(study: dict, path: Path, colors: tuple[str, ...] = ("tab:blue", "tab:red"),
+         xlabel: str = "environment steps", title: str | None = None) -> None:
+    """Every seed's evaluation curve (thin) and mean ± std over the seeds per method, up to the common budget."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(6, 3.6))
     budget = study["common_budget"]
-    for (method, seeds), color in zip(study["curves"].items(), ("tab:blue", "tab:red")):
+    for (method, seeds), color in zip(study["curves"].items(), colors):
         grid = sorted(set.intersection(*({st for st, _ in c if st <= budget} for c in seeds.values())))
         table = np.array([[dict(c)[st] for st in grid] for c in seeds.values()])
         for seed, curve in seeds.items():
@@ -190,35 +192,40 @@ def plot(study: dict, path: Path) -> None:
         ax.plot(grid, mean, color=color, lw=2, label=f"{method} (mean ± std, {len(seeds)} seeds)")
         ax.fill_between(grid, mean - std, mean + std, color=color, alpha=0.15)
     ax.axvline(budget, color="0.5", ls=":", lw=1)
-    ax.set_xlabel("environment steps")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel("evaluation return")
-    ax.set_title(f"{study['task']}, preset {study['preset']}: thin lines are the seeds", fontsize=9)
+    ax.set_title(title or f"{study['task']}, preset {study['preset']}: thin lines are the seeds", fontsize=9)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="cure_r2", description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+def add_study_arguments(p: argparse.ArgumentParser, runs: Path, runs_help: str, srl_help: str | None = None) -> None:
+    """The options a study of one task over seeds shares (cure_r2, cure_t51), the sweep runner's included."""
     p.add_argument("--task", choices=sorted(ACTION_REPEAT), default="reacher_easy")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="training seeds")
     p.add_argument("--preset", choices=sorted(PRESETS), default="thesis")
-    p.add_argument("--srl", choices=SRL_MODELS, default="rae")
+    p.add_argument("--srl", choices=SRL_MODELS, default="rae", help=srl_help)
     p.add_argument("--steps", type=int, default=None,
                    help="environment steps of each run (default: the preset's, 500 000 at thesis and reduced)")
-    p.add_argument("--p-c", type=float, default=None, help="probability that the curious policy acts (CuRe runs)")
     p.add_argument("--init-samples", type=int, default=None, help="random-action transitions before training")
     p.add_argument("--eval-every", type=int, default=None, help="environment steps between evaluations")
     p.add_argument("--checkpoint-every", type=int, default=None,
                    help="episodes between a run's checkpoints (what a killed run resumes from)")
     p.add_argument("--device", default="cpu", help="cpu or cuda (with --gpus-per-run > 0)")
-    p.add_argument("--runs", type=Path, default=Path("runs/cure/r2"), help="runs root: <runs>/<task>/seed<k>/{sac_ae,cure}")
+    p.add_argument("--runs", type=Path, default=runs, help=runs_help)
     p.add_argument("--no-train", action="store_true", help="only gather what the runs have recorded so far")
     from policy_node.sweep import add_arguments
     add_arguments(p)
     p.add_argument("--out", type=Path, required=True, help="output path without suffix")
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="cure_r2", description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_study_arguments(p, Path("runs/cure/r2"), "runs root: <runs>/<task>/seed<k>/{sac_ae,cure}")
+    p.add_argument("--p-c", type=float, default=None, help="probability that the curious policy acts (CuRe runs)")
     a = p.parse_args(argv)
     return run_study(p, a, "python -m cure.r2 " + shlex.join(sys.argv[1:] if argv is None else argv))
 

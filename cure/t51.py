@@ -21,17 +21,16 @@ as mean ± std, beside the thesis's Table 5.1 row of the task.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import shlex
 import sys
 from pathlib import Path
 
-import numpy as np
 import torch
 
-from cure.config import ACTION_REPEAT, PRESETS, SRL_MODELS
+from cure.config import PRESETS
 from cure.r1 import train_study, trained
+from cure import r2
 from cure.r2 import common_budget, read_curve, summarise
 from cure.train import MODEL, read_pretrained_srl
 
@@ -146,7 +145,7 @@ def run_study(p: argparse.ArgumentParser, a: argparse.Namespace, command: str) -
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.with_suffix(".json").write_text(json.dumps(study, indent=1) + "\n")
     a.out.with_suffix(".md").write_text(markdown(study))
-    write_csv(study, a.out.with_suffix(".csv"))
+    r2.write_csv(study, a.out.with_suffix(".csv"))
     plot(study, a.out.with_suffix(".png"))
     print(markdown(study))
     return 1 if failed else 0
@@ -183,64 +182,20 @@ def markdown(study: dict) -> str:
     return "\n".join(lines)
 
 
-def write_csv(study: dict, path: Path) -> None:
-    """One row per sac_ae run and evaluation: method, seed, env steps, mean evaluation return."""
-    with open(path, "w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(["method", "seed", "env_steps", "mean_return"])
-        for method, seeds in study["curves"].items():
-            for seed, curve in seeds.items():
-                for steps, value in curve:
-                    writer.writerow([method, seed, steps, f"{value:.6g}"])
-
-
 def plot(study: dict, path: Path) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(6, 3.6))
-    budget = study["common_budget"]
-    for (method, seeds), color in zip(study["curves"].items(), ("tab:gray", "tab:blue", "tab:red")):
-        grid = sorted(set.intersection(*({st for st, _ in c if st <= budget} for c in seeds.values())))
-        table = np.array([[dict(c)[st] for st in grid] for c in seeds.values()])
-        for curve in seeds.values():
-            ax.plot(*zip(*curve), color=color, alpha=0.3, lw=0.8)
-        mean, std = table.mean(axis=0), table.std(axis=0)
-        ax.plot(grid, mean, color=color, lw=2, label=f"{method} (mean ± std, {len(seeds)} seeds)")
-        ax.fill_between(grid, mean - std, mean + std, color=color, alpha=0.15)
-    ax.axvline(budget, color="0.5", ls=":", lw=1)
-    ax.set_xlabel("sac_ae environment steps (after the pretraining)")
-    ax.set_ylabel("evaluation return")
-    ax.set_title(f"{study['task']}, preset {study['preset']}, pretraining {study['pretrain_steps']} env steps",
-                 fontsize=9)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    r2.plot(study, path, colors=("tab:gray", "tab:blue", "tab:red"),
+            xlabel="sac_ae environment steps (after the pretraining)",
+            title=f"{study['task']}, preset {study['preset']}, pretraining {study['pretrain_steps']} env steps")
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="cure_t51", description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--task", choices=sorted(ACTION_REPEAT), default="reacher_easy")
-    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="training seeds")
-    p.add_argument("--preset", choices=sorted(PRESETS), default="thesis")
-    p.add_argument("--srl", choices=SRL_MODELS, default="rae", help="the thesis's Table 5.1 pretrains the RAE")
+    r2.add_study_arguments(p, Path("runs/cure/t51"),
+                           "runs root: <runs>/<task>/seed<k>/{pretrain_random,pretrain_cure,vanilla,...}",
+                           srl_help="the thesis's Table 5.1 pretrains the RAE")
     p.add_argument("--pretrain-steps", type=int, default=500_000,
                    help='env steps of each pretraining run (the thesis: "half a million steps")')
-    p.add_argument("--steps", type=int, default=None,
-                   help="env steps of each sac_ae run (default: the preset's, 500 000 at thesis and reduced)")
-    p.add_argument("--init-samples", type=int, default=None, help="random-action transitions before training")
-    p.add_argument("--eval-every", type=int, default=None, help="environment steps between evaluations")
-    p.add_argument("--checkpoint-every", type=int, default=None,
-                   help="episodes between a run's checkpoints (what a killed run resumes from)")
-    p.add_argument("--device", default="cpu", help="cpu or cuda (with --gpus-per-run > 0)")
-    p.add_argument("--runs", type=Path, default=Path("runs/cure/t51"),
-                   help="runs root: <runs>/<task>/seed<k>/{pretrain_random,pretrain_cure,vanilla,...}")
-    p.add_argument("--no-train", action="store_true", help="only gather what the runs have recorded so far")
-    from policy_node.sweep import add_arguments
-    add_arguments(p)
-    p.add_argument("--out", type=Path, required=True, help="output path without suffix")
     a = p.parse_args(argv)
     a.steps = a.steps if a.steps is not None else PRESETS[a.preset].total_env_steps
     return run_study(p, a, "python -m cure.t51 " + shlex.join(sys.argv[1:] if argv is None else argv))
