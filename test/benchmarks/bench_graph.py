@@ -3,7 +3,8 @@
 Real-time factor in lockstep (sim seconds per wall second), end-to-end latency from a camera frame
 (its receipt) through the tracker's output for it and the first action sent after that output to
 the first torque command after that action (wall time, as an observer process receives them), and
-the CPU share of each node (from /proc, user + system time).
+the CPU of each node (from /proc, user + system time, its child processes included) as a share of one
+core and per simulated second (the cores a real-time factor of 1 would need).
 
     ./run.sh bench bench_graph [-- --policy model.zip --seconds 30]
 """
@@ -33,6 +34,30 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def children(pid: int) -> list[int]:
+    """The live child processes of ``pid`` (the sim bridge's renderer process)."""
+    out: list[int] = []
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            out += [int(c) for c in (task / "children").read_text().split()]
+        except OSError:
+            pass
+    return out
+
+
+def tree_cpu_seconds(pid: int) -> dict[int, float]:
+    """User + system seconds of ``pid`` and of each of its live descendants, by pid."""
+    seen, todo = {}, [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            seen[p] = cpu_seconds(p)
+        except OSError:
+            continue
+        todo += children(p)
+    return seen
+
+
 def main() -> int:
     p = argparse.ArgumentParser()
     p.add_argument("--policy", type=Path, default=None, help="push JV model.zip (default: the shipped one)")
@@ -54,11 +79,11 @@ def main() -> int:
                 print("bench_graph: no action within 180 s; logs in", tmp)
                 return 1
             pids = {name: run.proc.pid for name, run in launcher.running.items()}
-            cpu0 = {n: cpu_seconds(pid) for n, pid in pids.items()}
+            cpu0 = {n: tree_cpu_seconds(pid) for n, pid in pids.items()}
             sim0, wall0 = observer.now(), time.monotonic()
             time.sleep(args.seconds)
             sim1, wall1 = observer.now(), time.monotonic()
-            cpu1 = {n: cpu_seconds(pid) for n, pid in pids.items()}
+            cpu1 = {n: tree_cpu_seconds(pid) for n, pid in pids.items()}
     finally:
         observer.close()
     images = {stamp(m): w for _, w, m in observer.get(topics.CAMERA_IMAGE)}
@@ -88,8 +113,19 @@ def main() -> int:
         print(f"camera frame -> torque command: wall p50 {np.median(wall_lat) * 1e3:.1f} ms, "
               f"p95 {np.percentile(wall_lat, 95) * 1e3:.1f} ms ({len(wall_lat)} frames of the first "
               f"{EPISODE_S:.2f} s episode)")
-    for name in pids:
-        print(f"CPU {name:13s} {100 * (cpu1[name] - cpu0[name]) / wall:6.1f} % of one core")
+    # CPU seconds per simulated second: how many cores the graph needs to run at a real-time factor of 1
+    # (the share of one core at RTF 1), whatever the RTF it ran at. A process's children (the bridge's
+    # renderer) are counted with it; one that started or ended within the window, from when it was seen.
+    sim_s, total = sim1 - sim0, 0.0
+    for name, pid in pids.items():
+        own = cpu1[name].get(pid, 0.0) - cpu0[name].get(pid, 0.0)
+        kids = sum(t - cpu0[name].get(k, 0.0) for k, t in cpu1[name].items() if k != pid)
+        total += own + kids
+        extra = f", of which its child processes {kids / sim_s:.2f}" if kids else ""
+        print(f"CPU {name:13s} {100 * (own + kids) / wall:6.1f} % of one core; {(own + kids) / sim_s:.2f} CPU s per "
+              f"simulated s{extra}")
+    print(f"CPU all nodes   {total / sim_s:.2f} CPU s per simulated s: a real-time factor of 1 needs that many "
+          f"cores at these per-step costs (this machine has {os.cpu_count()})")
     return 0
 
 
