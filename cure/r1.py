@@ -226,10 +226,7 @@ def study_specs(a: argparse.Namespace) -> list:
     sac_ae run and a CuRe-only run (p_c = 1), each with the study's resources."""
     from policy_node.sweep import RunSpec
 
-    options: list[str] = []
-    for flag, value in (("--init-samples", a.init_samples), ("--eval-every", a.eval_every),
-                        ("--checkpoint-every", a.checkpoint_every)):
-        options += [] if value is None else [flag, str(value)]
+    options = training_options(a)
     threads = str(max(1, int(a.cpus_per_run)))
     return [RunSpec(name=f"{task}/seed{seed}/{name}", steps=a.steps, trainer="cure", num_cpus=a.cpus_per_run,
                     num_gpus=a.gpus_per_run,
@@ -237,6 +234,15 @@ def study_specs(a: argparse.Namespace) -> list:
                            "--task", task, "--preset", a.preset, "--seed", str(seed), *extra, *options,
                            "--device", a.device, "--threads", threads, "--no-progress", "--run-dir", "{run}"))
             for task in a.tasks for seed in a.seeds for key, (name, extra) in RUNS.items()]
+
+
+def training_options(a: argparse.Namespace) -> list[str]:
+    """The cure.train options a study passes on to every run (those the user gave)."""
+    options: list[str] = []
+    for flag, value in (("--init-samples", a.init_samples), ("--eval-every", a.eval_every),
+                        ("--checkpoint-every", a.checkpoint_every)):
+        options += [] if value is None else [flag, str(value)]
+    return options
 
 
 def spec_config(spec: RunSpec, run: Path | None = None) -> CureConfig:

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from cure.config import ACTION_REPEAT, PRESETS, SRL_MODELS
-from cure.r1 import train_study, trained
+from cure.r1 import train_study, trained, training_options
 
 # The two runs of a seed: the baseline and sac_ae+CuRe at the thesis's p_c (Algorithm 1: 0.2).
 METHODS = {"sac_ae": "sac_ae", "cure": "cure"}  # method: its run directory's name
@@ -37,10 +37,7 @@ def study_specs(a: argparse.Namespace) -> list:
     """One sweep run (policy_node.sweep.RunSpec) per cure.train run: per seed a sac_ae and a CuRe run."""
     from policy_node.sweep import RunSpec
 
-    options: list[str] = []
-    for flag, value in (("--init-samples", a.init_samples), ("--eval-every", a.eval_every),
-                        ("--checkpoint-every", a.checkpoint_every)):
-        options += [] if value is None else [flag, str(value)]
+    options = training_options(a)
     # sac_ae has no curious agent: --p-c is the CuRe runs' alone.
     curious = [] if a.p_c is None else ["--p-c", str(a.p_c)]
     threads = str(max(1, int(a.cpus_per_run)))

@@ -29,7 +29,7 @@ from pathlib import Path
 import torch
 
 from cure.config import PRESETS
-from cure.r1 import train_study, trained
+from cure.r1 import train_study, trained, training_options
 from cure import r2
 from cure.r2 import common_budget, read_curve, summarise
 from cure.train import MODEL, read_pretrained_srl
@@ -51,21 +51,13 @@ THESIS = {
 }
 
 
-def _options(a: argparse.Namespace) -> list[str]:
-    options: list[str] = []
-    for flag, value in (("--init-samples", a.init_samples), ("--eval-every", a.eval_every),
-                        ("--checkpoint-every", a.checkpoint_every)):
-        options += [] if value is None else [flag, str(value)]
-    return options
-
-
 def _spec(a: argparse.Namespace, seed: int, name: str, algo: str, steps: int, extra: tuple[str, ...] = ()):
     from policy_node.sweep import RunSpec
 
     return RunSpec(name=f"{a.task}/seed{seed}/{name}", steps=steps, trainer="cure", num_cpus=a.cpus_per_run,
                    num_gpus=a.gpus_per_run,
                    train=("cure.train", "--algo", algo, "--srl", a.srl, "--task", a.task, "--preset", a.preset,
-                          "--seed", str(seed), *extra, *_options(a), "--device", a.device,
+                          "--seed", str(seed), *extra, *training_options(a), "--device", a.device,
                           "--threads", str(max(1, int(a.cpus_per_run))), "--no-progress", "--run-dir", "{run}"))
 
 

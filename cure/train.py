@@ -77,12 +77,11 @@ class Trainer(EpisodeLoop):
             elif (run_dir / MODEL).exists():
                 raise ValueError(f"{run_dir} holds a finished run whose checkpoint (with the replay) was dropped: it "
                                  "cannot be continued, and a new run would overwrite it; use another run directory")
-            else:
-                self._start_from(init_srl)
+        if self.resumed_from is None:
+            self._start_from(init_srl)
+            if run_dir is not None:
                 (run_dir / "config.json").write_text(json.dumps(dataclasses.asdict(config), indent=1) + "\n")
                 (run_dir / EPISODES).write_text(EPISODE_COLUMNS)
-        else:
-            self._start_from(init_srl)
         if run_dir is not None:
             if tensorboard:
                 from torch.utils.tensorboard import SummaryWriter
